@@ -1,0 +1,150 @@
+"""The `gfid-moo` command line."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from gfid_moo.data.joint_data import DataError
+from gfid_moo.greybox.structure import StructureError
+
+PAPER_TABLE_1 = {
+    "D11": 5.0241, "D12": 0.84815, "D14": 0.004001, "D22": 1.1445, "D24": 0.004039, "D33": 130.2521,
+    "D44": 0.409, "D112": 0.023372, "D114": -0.002136, "D214": -0.004013, "D3": 67.1985,
+    "f1": 14.5031, "f2": 13.7999, "f3": 3948.9, "f4": 13.4002,
+}
+
+
+class Progress:
+    """A one-line progress display on stderr (silent when stderr is not a terminal, unless forced)."""
+
+    def __init__(self, label: str, enabled: bool | None = None):
+        self.label = label
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self._last = -1
+
+    def __call__(self, fraction: float) -> None:
+        percent = int(100 * fraction)
+        if self.enabled and percent != self._last:
+            self._last = percent
+            end = "\n" if percent >= 100 else ""
+            print(f"\r{self.label}: {percent:3d}%", end=end, file=sys.stderr, flush=True)
+
+
+def _structure_for(args, n_joints: int):
+    from gfid_moo.greybox.structure import load_structure
+
+    return load_structure(args.structure, n_joints)
+
+
+def cmd_simulate(args) -> int:
+    from gfid_moo.data.files import write_joint_data
+    from gfid_moo.data.simulation import NoiseModel, random_test_path, simulate_pid
+    from gfid_moo.robots import load_robot
+
+    robot = load_robot(args.robot)
+    start = time.perf_counter()
+    if args.test_path:
+        data = random_test_path(robot, n_samples=args.samples, seed=args.seed)
+    else:
+        noise = NoiseModel() if not args.no_noise else NoiseModel.none()
+        data = simulate_pid(robot, n_samples=args.samples, seed=args.seed, noise=noise,
+                            progress=Progress(f"simulate {robot.name}"))
+    write_joint_data(data, args.out)
+    seconds = time.perf_counter() - start
+    print(f"{args.out}: {data.n_samples} samples of {robot.name} ({data.n_joints} joints), {seconds:.1f} s")
+    return 0
+
+
+def cmd_lsq(args) -> int:
+    from gfid_moo.data.files import read_joint_data
+    from gfid_moo.identification.least_squares import fit_constants
+
+    data = read_joint_data(args.data)
+    structure = _structure_for(args, data.n_joints)
+    model = fit_constants(structure, data)
+    table = model.table()
+    if args.json:
+        print(json.dumps({
+            "structure": structure.label, "n_samples": data.n_samples, "cond": model.cond_,
+            "cond_unscaled": model.cond_unscaled_, "rank": model.rank_,
+            "constants": {name: float(v) for name, v in zip(structure.names, model.x_)},
+            "std": {name: float(v) for name, v in zip(structure.names, model.std_)},
+            "residual_rms": model.residual_rms_.tolist(),
+        }))
+        return 0
+    if set(structure.names) <= set(PAPER_TABLE_1):
+        table["paper"] = [PAPER_TABLE_1[n] for n in structure.names]
+    print(table.to_string(float_format=lambda v: f"{v:.6g}"))
+    print(f"cond (scaled columns) = {model.cond_:.4g}, cond (raw, eq. 8) = {model.cond_unscaled_:.4g}, "
+          f"{data.n_samples} samples")
+    return 0
+
+
+def cmd_reduce(args) -> int:
+    from gfid_moo.data.files import read_joint_data, write_joint_data
+    from gfid_moo.greybox.regressor import regressor_blocks
+    from gfid_moo.identification.reduction import reduce_training_set
+
+    data = read_joint_data(args.data)
+    structure = _structure_for(args, data.n_joints)
+    blocks = regressor_blocks(structure, data)
+    result = reduce_training_set(blocks, sn=args.sn, tol=args.tol, column_names=structure.names)
+    if args.out:
+        write_joint_data(data.subset(np.sort(result.selected_)), args.out)
+    summary = {
+        "n_samples_in": data.n_samples, "n_selected": len(result.selected_), "cond": result.cond_,
+        "cond_unscaled": result.cond_unscaled_, "stop_reason": result.stop_reason_,
+        "seconds": result.seconds_, "structure": structure.label,
+        "selected": [int(i) for i in result.selected_],
+    }
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{data.n_samples} -> {summary['n_selected']} samples, cond {result.cond_:.4g} "
+              f"(stopped: {result.stop_reason_}), {result.seconds_:.2f} s" + (f", written to {args.out}" if args.out else ""))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="gfid-moo", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    simulate = sub.add_parser("simulate", help="generate PID-controlled robot data along an exciting path")
+    simulate.add_argument("--robot", default="scara", help="scara | ur5 | panda | double_pendulum | asr_twodof | PATH.urdf")
+    simulate.add_argument("--samples", type=int, default=55_000)
+    simulate.add_argument("--seed", type=int, default=0)
+    simulate.add_argument("--out", required=True, help="FILE.csv or FILE.parquet")
+    simulate.add_argument("--no-noise", action="store_true", help="no measurement noise")
+    simulate.add_argument("--test-path", action="store_true", help="the random test path: noise-free, true torques")
+    simulate.set_defaults(run=cmd_simulate)
+
+    for name, run, text in (("lsq", cmd_lsq, "the constant model by SVD least squares (Table 1)"),
+                            ("reduce", cmd_reduce, "greedy SVD reduction of the training set (section 4)")):
+        command = sub.add_parser(name, help=text)
+        command.add_argument("data", help="joint data file (.csv or .parquet)")
+        command.add_argument("--structure", default=None, help="generic | scara_paper | scara_coriolis | FILE.toml")
+        command.add_argument("--json", action="store_true", help="print one JSON object")
+        command.set_defaults(run=run)
+        if name == "reduce":
+            command.add_argument("--sn", type=float, default=4.0, help="condition-number bound S_n")
+            command.add_argument("--tol", type=float, default=5e-4, help="singular-value change tolerance")
+            command.add_argument("--out", default=None, help="write the selected samples to this data file")
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except (DataError, StructureError, ValueError, FileNotFoundError) as err:
+        print(f"gfid-moo {args.command}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,135 @@
+"""Joint data files: CSV or Parquet with columns t, q1..qp, dq1..dqp, [ddq1..ddqp], tau1..taup."""
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from gfid_moo.data.derivatives import filter_and_differentiate
+from gfid_moo.data.joint_data import DataError, JointData
+
+SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
+UNIFORM_RTOL = 1e-3
+
+
+def _format(path: Path) -> str:
+    try:
+        return SUFFIXES[path.suffix.lower()]
+    except KeyError:
+        raise DataError(f"{path}: unknown file type {path.suffix!r}; use .csv or .parquet") from None
+
+
+def _read_table(path: Path) -> pd.DataFrame:
+    if not path.exists():
+        raise DataError(f"{path}: no such file")
+    kind = _format(path)
+    try:
+        frame = pd.read_csv(path) if kind == "csv" else pd.read_parquet(path)
+    except Exception as err:  # pandas/pyarrow raise many types for corrupt files
+        raise DataError(f"{path}: cannot read as {kind}: {err}") from err
+    if frame.empty:
+        raise DataError(f"{path}: the file holds no samples")
+    return frame
+
+
+def _joint_count(frame: pd.DataFrame, path: Path) -> int:
+    counts = {}
+    for prefix in ("q", "dq", "ddq", "tau"):
+        numbers = sorted(int(m.group(1)) for c in frame.columns if (m := re.fullmatch(rf"{prefix}(\d+)", str(c))))
+        counts[prefix] = numbers
+    p = len(counts["q"])
+    if p == 0:
+        raise DataError(f"{path}: missing column 'q1' (expected t, q1..qp, dq1..dqp, [ddq1..ddqp], tau1..taup)")
+    for prefix in ("q", "dq", "tau") + (("ddq",) if counts["ddq"] else ()):
+        expected = list(range(1, p + 1))
+        if counts[prefix] != expected:
+            missing = [f"{prefix}{i}" for i in expected if i not in counts[prefix]]
+            extra = [f"{prefix}{i}" for i in counts[prefix] if i not in expected]
+            what = f"missing column {missing[0]!r}" if missing else f"column {extra[0]!r} beyond q1..q{p}"
+            raise DataError(f"{path}: {what}: the q columns give {p} joints")
+    return p
+
+
+def _numeric_column(frame: pd.DataFrame, column: str, path: Path) -> np.ndarray:
+    values = pd.to_numeric(frame[column], errors="coerce").to_numpy(dtype=float)
+    bad = ~np.isfinite(values)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise DataError(f"{path}: column {column!r} row {row}: {frame[column].iloc[row]!r} is not a finite number")
+    return values
+
+
+def _check_time(t_s: np.ndarray, path: Path) -> None:
+    if len(t_s) < 2:
+        return
+    steps = np.diff(t_s)
+    if (steps <= 0).any():
+        row = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise DataError(f"{path}: column 't' row {row}: time does not increase ({t_s[row - 1]!r} -> {t_s[row]!r})")
+    dt = np.median(steps)
+    off = np.abs(steps - dt) > UNIFORM_RTOL * dt
+    if off.any():
+        row = int(np.flatnonzero(off)[0]) + 1
+        raise DataError(
+            f"{path}: column 't' row {row}: non-uniform sampling (step {steps[row - 1]!r} s, median {dt!r} s)"
+        )
+
+
+def read_joint_data(path, n_joints: int | None = None) -> JointData:
+    """Read and validate a joint data file; accelerations are estimated when absent."""
+    path = Path(path)
+    frame = _read_table(path)
+    if "t" not in frame.columns:
+        raise DataError(f"{path}: missing column 't'")
+    p = _joint_count(frame, path)
+    if n_joints is not None and p != n_joints:
+        raise DataError(f"{path}: the file has {p} joints, expected {n_joints}")
+    t_s = _numeric_column(frame, "t", path)
+    _check_time(t_s, path)
+    signal = {
+        prefix: np.column_stack([_numeric_column(frame, f"{prefix}{i}", path) for i in range(1, p + 1)])
+        for prefix in ("q", "dq", "tau") + (("ddq",) if "ddq1" in frame.columns else ())
+    }
+    meta = {"file": str(path)}
+    if "ddq" not in signal:
+        if len(t_s) < 3:
+            raise DataError(f"{path}: too few samples ({len(t_s)}) to estimate accelerations")
+        filtered = filter_and_differentiate(t_s, signal["q"], signal["dq"], signal["tau"])
+        signal.update(filtered)
+        meta["accelerations"] = "estimated"
+    return JointData(t_s, signal["q"], signal["dq"], signal["ddq"], signal["tau"], source=str(path), meta=meta)
+
+
+def joint_data_frame(data: JointData) -> pd.DataFrame:
+    columns = {"t": data.t_s}
+    for prefix in ("q", "dq", "ddq", "tau"):
+        values = getattr(data, prefix)
+        columns.update({f"{prefix}{i + 1}": values[:, i] for i in range(data.n_joints)})
+    return pd.DataFrame(columns)
+
+
+def write_table(frame: pd.DataFrame, path) -> Path:
+    """Write CSV or Parquet atomically: a crash never leaves a half-written file."""
+    path = Path(path)
+    kind = _format(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        if kind == "csv":
+            frame.to_csv(tmp, index=False, float_format="%.17g")
+        else:
+            frame.to_parquet(tmp, index=False)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def write_joint_data(data: JointData, path) -> Path:
+    return write_table(joint_data_frame(data), path)

@@ -1,0 +1,65 @@
+"""Sampled joint trajectories: the measured data every identification starts from."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class DataError(ValueError):
+    """Input data that cannot be used, with a message naming what is wrong."""
+
+
+@dataclass(frozen=True)
+class JointData:
+    """K samples of a p-joint robot.
+
+    t_s [s] (K,), q [rad | m] (K, p), dq, ddq, tau [N m | N] (K, p).
+    `source` names where the data came from, for error messages.
+    """
+
+    t_s: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    tau: np.ndarray
+    source: str = "<memory>"
+    meta: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self):
+        k = len(self.t_s)
+        if np.ndim(self.t_s) != 1:
+            raise DataError(f"{self.source}: t_s must be 1-D, got shape {np.shape(self.t_s)}")
+        p = np.shape(self.q)[1] if np.ndim(self.q) == 2 else None
+        for name in ("q", "dq", "ddq", "tau"):
+            shape = np.shape(getattr(self, name))
+            if len(shape) != 2 or shape[0] != k or shape[1] != p:
+                raise DataError(
+                    f"{self.source}: {name} must have shape ({k}, p) like q {np.shape(self.q)}, got {shape}"
+                )
+        for name in ("t_s", "q", "dq", "ddq", "tau"):
+            values = getattr(self, name)
+            bad = ~np.isfinite(values)
+            if bad.any():
+                row = int(np.argwhere(bad)[0][0])
+                raise DataError(f"{self.source}: {name} has a non-finite value (NaN or inf) at row {row}")
+
+    @property
+    def n_samples(self) -> int:
+        return len(self.t_s)
+
+    @property
+    def n_joints(self) -> int:
+        return self.q.shape[1]
+
+    @property
+    def dt_s(self) -> float:
+        return float(self.t_s[1] - self.t_s[0]) if self.n_samples > 1 else float("nan")
+
+    def subset(self, rows) -> "JointData":
+        """The samples at `rows` (indices or a boolean mask), in that order."""
+        rows = np.asarray(rows)
+        return JointData(
+            self.t_s[rows], self.q[rows], self.dq[rows], self.ddq[rows], self.tau[rows],
+            source=f"{self.source}[subset]", meta=dict(self.meta),
+        )

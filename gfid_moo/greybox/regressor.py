@@ -1,0 +1,44 @@
+"""The block regressor of eqs. (4)-(6): what each unknown multiplies in each torque equation."""
+from __future__ import annotations
+
+import numpy as np
+
+from gfid_moo.data.joint_data import DataError, JointData
+from gfid_moo.greybox.structure import GreyBoxStructure
+
+
+def multipliers(structure: GreyBoxStructure, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+    """W (K, p, n) with tau = sum_u D_u(q) W[:, :, u], eq. (1).
+
+    With every D_u constant, W is the block matrix A of eq. (6): block l is W[l].
+    """
+    k, p = dq.shape
+    if p != structure.n_joints:
+        raise DataError(f"structure {structure.label!r} is for {structure.n_joints} joints, data has {p}")
+    w = np.zeros((k, p, structure.n_unknowns))
+    for u, unknown in enumerate(structure.unknowns):
+        j = unknown.joints
+        if unknown.kind == "inertia":
+            w[:, j[0], u] = ddq[:, j[1]]
+            if j[0] != j[1]:
+                w[:, j[1], u] = ddq[:, j[0]]
+        elif unknown.kind == "velocity":
+            w[:, j[0], u] = dq[:, j[1]] * dq[:, j[2]]
+        elif unknown.kind == "gravity":
+            w[:, j[0], u] = 1.0
+        else:
+            w[:, j[0], u] = dq[:, j[0]]
+    return w
+
+
+def regressor_blocks(structure: GreyBoxStructure, data: JointData) -> np.ndarray:
+    """A as K blocks of shape (p, n), eq. (6)."""
+    return multipliers(structure, data.dq, data.ddq)
+
+
+def torques(structure: GreyBoxStructure, data: JointData, x) -> np.ndarray:
+    """tau (K, p) of the constant model x of eq. (5)."""
+    x = np.asarray(x, dtype=float)
+    if x.shape != (structure.n_unknowns,):
+        raise ValueError(f"x must have shape ({structure.n_unknowns},) for {structure.label!r}, got {x.shape}")
+    return regressor_blocks(structure, data) @ x

@@ -1,0 +1,149 @@
+"""The unknown functions of the grey-box dynamic model, eqs. (1)-(3).
+
+tau_i = sum_k D_ik(q) ddq_k + sum_{j<=k} D_ijk(q) dq_j dq_k + D_i(q) + f_i dq_i
+
+Names follow the paper with 1-based joint numbers: D12 (inertia, H_12 = H_21),
+D112 (velocity term of joint 1 multiplying dq1 dq2), D3 (gravity on joint 3),
+f1 (viscous friction of joint 1). For j < k, D_ijk stands for the sum of the
+paper's D_ijk and D_ikj, which multiply the same product dq_j dq_k. Joints
+above 9 are written with underscores: D_1_10_2.
+"""
+from __future__ import annotations
+
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+KINDS = ("inertia", "velocity", "gravity", "friction")
+
+
+class StructureError(ValueError):
+    """A grey-box structure definition that is inconsistent or cannot be parsed."""
+
+
+@dataclass(frozen=True)
+class Unknown:
+    """One unknown function of eq. (2); `joints` are 0-based."""
+
+    kind: str
+    joints: tuple[int, ...]
+
+    def name(self, n_joints: int) -> str:
+        labels = [str(j + 1) for j in self.joints]
+        sep = "_" if n_joints > 9 else ""
+        prefix = "f" if self.kind == "friction" else "D"
+        return prefix + (sep + sep.join(labels) if sep else "".join(labels))
+
+    @property
+    def equation(self) -> int:
+        """The joint whose torque equation this unknown appears in first."""
+        return self.joints[0]
+
+
+def _parse_name(name: str, n_joints: int) -> Unknown:
+    match = re.fullmatch(r"([Df])(_?)([0-9_]+)", name.strip())
+    if not match:
+        raise StructureError(f"cannot parse unknown {name!r}: expected e.g. D11, D112, D3 or f1")
+    prefix, sep, digits = match.groups()
+    parts = [p for p in digits.split("_") if p] if (sep or n_joints > 9) else list(digits)
+    joints = tuple(int(p) - 1 for p in parts)
+    if any(j < 0 or j >= n_joints for j in joints):
+        raise StructureError(f"unknown {name!r} refers to a joint outside 1..{n_joints}")
+    if prefix == "f":
+        if len(joints) != 1:
+            raise StructureError(f"friction {name!r} must name one joint, e.g. f2")
+        return Unknown("friction", joints)
+    kind = {1: "gravity", 2: "inertia", 3: "velocity"}.get(len(joints))
+    if kind is None:
+        raise StructureError(f"unknown {name!r} must have 1 (D_i), 2 (D_ik) or 3 (D_ijk) joint indices")
+    if kind == "inertia" and joints[0] > joints[1]:
+        raise StructureError(f"{name!r} equals D{joints[1] + 1}{joints[0] + 1} by symmetry, eq. (3); name that one")
+    if kind == "velocity" and joints[1] > joints[2]:
+        raise StructureError(
+            f"{name!r} multiplies the same dq product as D{joints[0] + 1}{joints[2] + 1}{joints[1] + 1}; name that one"
+        )
+    return Unknown(kind, joints)
+
+
+@dataclass(frozen=True)
+class GreyBoxStructure:
+    """An ordered set of unknowns of eq. (5) for a p-joint robot (immutable)."""
+
+    n_joints: int
+    unknowns: tuple[Unknown, ...]
+    label: str = "custom"
+
+    def __post_init__(self):
+        if self.n_joints < 1:
+            raise StructureError(f"n_joints must be >= 1, got {self.n_joints}")
+        names = self.names
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise StructureError(f"structure {self.label!r} lists {duplicates} more than once")
+        if not self.unknowns:
+            raise StructureError(f"structure {self.label!r} has no unknowns")
+
+    @property
+    def names(self) -> list[str]:
+        return [u.name(self.n_joints) for u in self.unknowns]
+
+    @property
+    def n_unknowns(self) -> int:
+        return len(self.unknowns)
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+    @classmethod
+    def from_names(cls, n_joints: int, names, label: str = "custom") -> "GreyBoxStructure":
+        return cls(n_joints, tuple(_parse_name(n, n_joints) for n in names), label)
+
+    @classmethod
+    def generic(cls, n_joints: int) -> "GreyBoxStructure":
+        """Every function of eq. (2) after the symmetry D_ik = D_ki (eq. 3)."""
+        p = range(n_joints)
+        unknowns = [Unknown("inertia", (i, k)) for i in p for k in p if i <= k]
+        unknowns += [Unknown("velocity", (i, j, k)) for i in p for j in p for k in p if j <= k]
+        unknowns += [Unknown("gravity", (i,)) for i in p]
+        unknowns += [Unknown("friction", (i,)) for i in p]
+        return cls(n_joints, tuple(unknowns), f"generic{n_joints}")
+
+    @classmethod
+    def from_toml(cls, path) -> "GreyBoxStructure":
+        path = Path(path)
+        try:
+            spec = tomllib.loads(path.read_text())
+        except (OSError, tomllib.TOMLDecodeError) as err:
+            raise StructureError(f"{path}: cannot read structure file: {err}") from err
+        return cls.from_spec(spec, source=str(path))
+
+    @classmethod
+    def from_spec(cls, spec: dict, source: str = "<spec>") -> "GreyBoxStructure":
+        for key in ("n_joints", "unknowns"):
+            if key not in spec:
+                raise StructureError(f"{source}: missing key {key!r}")
+        if spec["unknowns"] == "generic":
+            return cls.generic(int(spec["n_joints"]))
+        return cls.from_names(int(spec["n_joints"]), spec["unknowns"], spec.get("label", Path(source).stem))
+
+
+STRUCTURE_DIR = Path(__file__).resolve().parents[2] / "problems" / "structures"
+
+
+def load_structure(name_or_file: str | None, n_joints: int) -> GreyBoxStructure:
+    """A structure by file path, by name of a file in problems/structures/, or `generic`."""
+    if name_or_file in (None, "", "generic"):
+        return GreyBoxStructure.generic(n_joints)
+    path = Path(name_or_file)
+    if not path.suffix:
+        path = STRUCTURE_DIR / f"{name_or_file}.toml"
+    if not path.exists():
+        known = sorted(p.stem for p in STRUCTURE_DIR.glob("*.toml"))
+        raise StructureError(f"structure {name_or_file!r} not found (known: generic, {', '.join(known)})")
+    structure = GreyBoxStructure.from_toml(path)
+    if structure.n_joints != n_joints:
+        raise StructureError(
+            f"structure {structure.label!r} is for {structure.n_joints} joints, the data has {n_joints}"
+        )
+    return structure

@@ -1,0 +1,127 @@
+"""The constant model: every unknown of eq. (5) as a constant, by SVD least squares."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import pandas as pd
+
+from gfid_moo.data.joint_data import DataError, JointData
+from gfid_moo.greybox.regressor import regressor_blocks
+from gfid_moo.greybox.structure import GreyBoxStructure
+
+CHUNK_SAMPLES = 8192
+
+
+@dataclass(frozen=True)
+class ConstantModel:
+    """Least-squares constants x_ of eq. (5) with their diagnostics."""
+
+    structure: GreyBoxStructure
+    x_: np.ndarray
+    std_: np.ndarray
+    cond_: float
+    cond_unscaled_: float
+    singular_values_: np.ndarray
+    column_scale_: np.ndarray
+    rank_: int
+    n_samples_: int
+    residual_rms_: np.ndarray
+
+    def predict(self, data: JointData) -> np.ndarray:
+        return regressor_blocks(self.structure, data) @ self.x_
+
+    def table(self) -> pd.DataFrame:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            relative = np.abs(self.std_ / self.x_)
+        return pd.DataFrame(
+            {"value": self.x_, "std": self.std_, "rel_std": relative},
+            index=pd.Index(self.structure.names, name="unknown"),
+        )
+
+
+def singular_values(a: np.ndarray) -> np.ndarray:
+    return np.linalg.svd(a, compute_uv=False)
+
+
+def condition_number(s: np.ndarray) -> float:
+    """eq. (8): sigma_1 / sigma_n (inf when sigma_n is zero)."""
+    return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+
+
+def column_rms(blocks: np.ndarray) -> np.ndarray:
+    """RMS of each column of the stacked matrix; zero columns get scale 1."""
+    rms = np.sqrt(np.einsum("kpn,kpn->n", blocks, blocks) / (blocks.shape[0] * blocks.shape[1]))
+    return np.where(rms > 0, rms, 1.0)
+
+
+def _triangular_factor(blocks: np.ndarray, targets: np.ndarray, scale: np.ndarray):
+    """R and Q^T b of the stacked, column-scaled system, chunk by chunk (TSQR)."""
+    n = blocks.shape[2]
+    r = np.zeros((0, n))
+    qtb = np.zeros(0)
+    for start in range(0, blocks.shape[0], CHUNK_SAMPLES):
+        a = blocks[start:start + CHUNK_SAMPLES].reshape(-1, n) / scale
+        b = targets[start:start + CHUNK_SAMPLES].reshape(-1)
+        q, r = np.linalg.qr(np.vstack([r, a]))
+        qtb = q.T @ np.concatenate([qtb, b])
+    return r, qtb
+
+
+class BlockSolution(NamedTuple):
+    x: np.ndarray
+    std: np.ndarray
+    singular_values: np.ndarray
+    right_vectors: np.ndarray
+    scale: np.ndarray
+    rank: int
+    residual: np.ndarray
+
+
+def solve_blocks(blocks: np.ndarray, targets: np.ndarray, scale_columns: bool = True, rcond: float = 1e-10):
+    """x minimising ||A x - b|| by eq. (9), x = V S^+ U^T b, on columns scaled to unit RMS.
+
+    Singular values and right vectors are those of the scaled A; std from the residual variance.
+    """
+    k, p, n = blocks.shape
+    if k * p < n:
+        raise DataError(f"{k} samples x {p} joints = {k * p} equations for {n} unknowns: need at least {n}")
+    scale = column_rms(blocks) if scale_columns else np.ones(n)
+    r, qtb = _triangular_factor(blocks, targets, scale)
+    u, s, vt = np.linalg.svd(r, full_matrices=False)
+    keep = s > rcond * s[0]
+    s_inv = np.where(keep, 1.0 / np.where(keep, s, 1.0), 0.0)
+    x = vt.T @ (s_inv * (u.T @ qtb)) / scale
+    residual = targets - blocks @ x
+    rank = int(keep.sum())
+    sigma2 = float(np.sum(residual**2)) / max(k * p - rank, 1)
+    std = np.sqrt(sigma2 * np.sum((vt.T * s_inv) ** 2, axis=1)) / scale
+    return BlockSolution(x, std, s, vt, scale, rank, residual)
+
+
+def fit_constants(
+    structure: GreyBoxStructure, data: JointData, scale_columns: bool = True, rcond: float = 1e-10,
+) -> ConstantModel:
+    """The constant model of section 4 by eqs. (7)-(9), with the condition number of eq. (8)."""
+    if data.n_samples * data.n_joints < structure.n_unknowns:
+        raise DataError(
+            f"{data.source}: {data.n_samples} samples x {data.n_joints} joints give fewer equations than the "
+            f"{structure.n_unknowns} unknowns of structure {structure.label!r}"
+        )
+    blocks = regressor_blocks(structure, data)
+    solution = solve_blocks(blocks, data.tau, scale_columns, rcond)
+    if solution.rank < structure.n_unknowns:
+        null = np.abs(solution.right_vectors[solution.rank:]).max(axis=0)
+        involved = [structure.names[i] for i in np.flatnonzero(null > 1e-6)]
+        raise DataError(
+            f"{data.source}: the data cannot separate the unknowns {involved} of structure "
+            f"{structure.label!r} (regressor rank {solution.rank} < {structure.n_unknowns})"
+        )
+    s_unscaled = singular_values(_triangular_factor(blocks, data.tau, np.ones(structure.n_unknowns))[0])
+    return ConstantModel(
+        structure=structure, x_=solution.x, std_=solution.std, cond_=condition_number(solution.singular_values),
+        cond_unscaled_=condition_number(s_unscaled), singular_values_=solution.singular_values,
+        column_scale_=solution.scale, rank_=solution.rank, n_samples_=data.n_samples,
+        residual_rms_=np.sqrt(np.mean(solution.residual**2, axis=0)),
+    )

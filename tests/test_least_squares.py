@@ -1,0 +1,59 @@
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from gfid_moo.data.joint_data import DataError, JointData
+from gfid_moo.greybox.regressor import torques
+from gfid_moo.greybox.structure import GreyBoxStructure, load_structure
+from gfid_moo.identification.least_squares import fit_constants
+
+from conftest import random_joint_data
+
+
+def with_torques(data, tau):
+    return JointData(data.t_s, data.q, data.dq, data.ddq, tau, source=data.source)
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10_000), magnitude=st.floats(-3, 3))
+def test_least_squares_recovers_known_constants(seed, magnitude):
+    rng = np.random.default_rng(seed)
+    structure = load_structure("scara_paper", 4)
+    data = random_joint_data(300, 4, seed)
+    x = rng.normal(size=structure.n_unknowns) * 10.0 ** (magnitude + rng.uniform(-2, 2, structure.n_unknowns))
+    model = fit_constants(structure, with_torques(data, torques(structure, data, x)))
+    np.testing.assert_allclose(model.x_, x, rtol=1e-8, atol=1e-10 * np.abs(x).max())
+    assert model.rank_ == structure.n_unknowns
+
+
+def test_standard_deviations_shrink_with_more_samples():
+    structure = GreyBoxStructure.generic(2)
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=structure.n_unknowns)
+    std = []
+    for k in (200, 20_000):
+        data = random_joint_data(k, 2, 3)
+        tau = torques(structure, data, x) + 0.01 * rng.normal(size=(k, 2))
+        std.append(fit_constants(structure, with_torques(data, tau)).std_)
+    assert np.all(std[1] < std[0] / 5)
+
+
+def test_column_scaling_lowers_the_condition_number_of_unbalanced_columns():
+    structure = GreyBoxStructure.generic(2)
+    data = random_joint_data(500, 2)
+    data = JointData(data.t_s, data.q, 1e3 * data.dq, data.ddq, data.tau)
+    model = fit_constants(structure, with_torques(data, torques(structure, data, np.ones(structure.n_unknowns))))
+    assert model.cond_ < model.cond_unscaled_ / 100
+
+
+def test_rank_deficient_data_names_the_inseparable_unknowns():
+    structure = GreyBoxStructure.from_names(2, ["D11", "D2", "f1"])
+    data = random_joint_data(100, 2)
+    data = JointData(data.t_s, data.q, data.dq, np.zeros_like(data.ddq), data.tau, source="flat.csv")
+    with pytest.raises(DataError, match=r"flat.csv.*\['D11'\]"):
+        fit_constants(structure, data)
+
+
+def test_fewer_samples_than_unknowns_is_rejected():
+    with pytest.raises(DataError, match="fewer equations than the 15 unknowns"):
+        fit_constants(load_structure("scara_paper", 4), random_joint_data(3, 4))
