@@ -31,6 +31,27 @@ def multipliers(structure: GreyBoxStructure, dq: np.ndarray, ddq: np.ndarray) ->
     return w
 
 
+def gradient_multipliers(structure: GreyBoxStructure, dq: np.ndarray) -> np.ndarray:
+    """V (K, p, n, p): tau += sum_u grad_q D_u(q) . V[:, :, u, :] (zero unless velocity_terms = christoffel).
+
+    For an inertia function H_ab(q): C qd = Hdot qd - 1/2 grad_q(qd' H qd) (Christoffel symbols of H).
+    """
+    k, p = dq.shape
+    v = np.zeros((k, p, structure.n_unknowns, p))
+    if structure.velocity_terms != "christoffel":
+        return v
+    for u, unknown in enumerate(structure.unknowns):
+        if unknown.kind != "inertia":
+            continue
+        a, b = unknown.joints
+        v[:, a, u, :] += dq * dq[:, b:b + 1]
+        if a != b:
+            v[:, b, u, :] += dq * dq[:, a:a + 1]
+        quadratic = (1.0 if a == b else 2.0) * dq[:, a] * dq[:, b]
+        v[:, np.arange(p), u, np.arange(p)] -= 0.5 * quadratic[:, None]
+    return v
+
+
 def regressor_blocks(structure: GreyBoxStructure, data: JointData) -> np.ndarray:
     """A as K blocks of shape (p, n), eq. (6)."""
     return multipliers(structure, data.dq, data.ddq)

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 KINDS = ("inertia", "velocity", "gravity", "friction")
+# independent: the paper's D_ijk of eq. (1); christoffel: C qd = Hdot qd - 1/2 grad_q(qd' H qd) from H(q).
+VELOCITY_TERMS = ("independent", "christoffel")
 
 
 class StructureError(ValueError):
@@ -73,10 +75,18 @@ class GreyBoxStructure:
     n_joints: int
     unknowns: tuple[Unknown, ...]
     label: str = "custom"
+    velocity_terms: str = "independent"
 
     def __post_init__(self):
         if self.n_joints < 1:
             raise StructureError(f"n_joints must be >= 1, got {self.n_joints}")
+        if self.velocity_terms not in VELOCITY_TERMS:
+            raise StructureError(f"velocity_terms must be one of {VELOCITY_TERMS}, got {self.velocity_terms!r}")
+        if self.velocity_terms == "christoffel" and any(u.kind == "velocity" for u in self.unknowns):
+            raise StructureError(
+                f"structure {self.label!r}: with velocity_terms = 'christoffel' the velocity terms follow from "
+                "the inertia functions; list no D_ijk"
+            )
         names = self.names
         duplicates = sorted({n for n in names if names.count(n) > 1})
         if duplicates:
@@ -96,18 +106,20 @@ class GreyBoxStructure:
         return self.names.index(name)
 
     @classmethod
-    def from_names(cls, n_joints: int, names, label: str = "custom") -> "GreyBoxStructure":
-        return cls(n_joints, tuple(_parse_name(n, n_joints) for n in names), label)
+    def from_names(cls, n_joints: int, names, label: str = "custom", velocity_terms: str = "independent"):
+        return cls(n_joints, tuple(_parse_name(n, n_joints) for n in names), label, velocity_terms)
 
     @classmethod
-    def generic(cls, n_joints: int) -> "GreyBoxStructure":
+    def generic(cls, n_joints: int, velocity_terms: str = "independent") -> "GreyBoxStructure":
         """Every function of eq. (2) after the symmetry D_ik = D_ki (eq. 3)."""
         p = range(n_joints)
         unknowns = [Unknown("inertia", (i, k)) for i in p for k in p if i <= k]
-        unknowns += [Unknown("velocity", (i, j, k)) for i in p for j in p for k in p if j <= k]
+        if velocity_terms == "independent":
+            unknowns += [Unknown("velocity", (i, j, k)) for i in p for j in p for k in p if j <= k]
         unknowns += [Unknown("gravity", (i,)) for i in p]
         unknowns += [Unknown("friction", (i,)) for i in p]
-        return cls(n_joints, tuple(unknowns), f"generic{n_joints}")
+        suffix = "" if velocity_terms == "independent" else "_lagrangian"
+        return cls(n_joints, tuple(unknowns), f"generic{n_joints}{suffix}", velocity_terms)
 
     @classmethod
     def from_toml(cls, path) -> "GreyBoxStructure":
@@ -123,9 +135,10 @@ class GreyBoxStructure:
         for key in ("n_joints", "unknowns"):
             if key not in spec:
                 raise StructureError(f"{source}: missing key {key!r}")
+        velocity_terms = spec.get("velocity_terms", "independent")
         if spec["unknowns"] == "generic":
-            return cls.generic(int(spec["n_joints"]))
-        return cls.from_names(int(spec["n_joints"]), spec["unknowns"], spec.get("label", Path(source).stem))
+            return cls.generic(int(spec["n_joints"]), velocity_terms)
+        return cls.from_names(int(spec["n_joints"]), spec["unknowns"], spec.get("label", Path(source).stem), velocity_terms)
 
 
 STRUCTURE_DIR = Path(__file__).resolve().parents[2] / "problems" / "structures"
@@ -135,12 +148,16 @@ def load_structure(name_or_file: str | None, n_joints: int) -> GreyBoxStructure:
     """A structure by file path, by name of a file in problems/structures/, or `generic`."""
     if name_or_file in (None, "", "generic"):
         return GreyBoxStructure.generic(n_joints)
+    if name_or_file == "generic_lagrangian":
+        return GreyBoxStructure.generic(n_joints, "christoffel")
     path = Path(name_or_file)
     if not path.suffix:
         path = STRUCTURE_DIR / f"{name_or_file}.toml"
     if not path.exists():
         known = sorted(p.stem for p in STRUCTURE_DIR.glob("*.toml"))
-        raise StructureError(f"structure {name_or_file!r} not found (known: generic, {', '.join(known)})")
+        raise StructureError(
+            f"structure {name_or_file!r} not found (known: generic, generic_lagrangian, {', '.join(known)})"
+        )
     structure = GreyBoxStructure.from_toml(path)
     if structure.n_joints != n_joints:
         raise StructureError(
