@@ -1,0 +1,167 @@
+"""The identification of section 5 as a vectorised pymoo Problem."""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from pymoo.core.problem import Problem
+
+from gfid_moo.coding.gray import GrayCodec
+from gfid_moo.data.joint_data import JointData
+from gfid_moo.fuzzy import TSKPopulation, decode, decode_premise
+from gfid_moo.greybox.fuzzy_model import (
+    FuzzyGreyBoxLayout, FuzzyGreyBoxModel, LeastSquaresFit, Workspace, predict_population,
+)
+
+CONSEQUENT_MODES = ("lsq", "evolve")
+ENCODINGS = ("binary", "real")
+ERROR_MEASURES = ("relative_rms", "paper")
+OBJECTIVES = ("error", "mfs", "rules")
+
+
+def paper_error(tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
+    """eq. (11) summed over joints: sum_j 500 ||e_j||^2 / (K max_k |tau_j(k)|), (N,)."""
+    k = measured.shape[0]
+    e2 = np.sum((tau - measured) ** 2, axis=-2)
+    return np.sum(500.0 * e2 / (k * np.abs(measured).max(axis=0)), axis=-1)
+
+
+def relative_rms_percent(tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
+    """100 rms(e_j) / rms(tau_j) per joint, (..., p)."""
+    return 100.0 * np.sqrt(np.mean((tau - measured) ** 2, axis=-2) / np.mean(measured**2, axis=0))
+
+
+class Decoded(NamedTuple):
+    fls: TSKPopulation  # N x n_candidates FLSs, candidate-major per individual
+    fls_on: np.ndarray  # (N, n_candidates) bool
+
+
+class GreyBoxFuzzyProblem(Problem):
+    """Objectives: the error (sum_j Err_j, eq. 11, or the relative RMS in percent summed over
+    joints), NofMFs / maxNofMFs and NofRules / maxNofRules of eq. (10); `objval` is eq. (10).
+
+    consequents = "evolve": the paper, consequents are genes, the other unknowns keep their
+    least-squares constants; "lsq": the GA searches premise and structure only, and every
+    individual's consequents and constants come from one least-squares solve (the torque is linear
+    in them). encoding = "binary": Gray-coded bits (n_bits per gene); "real": the genes themselves.
+    With fls_switch, each candidate has one more gene in [-1, 1] (> 0: use the FLS); without it
+    an FLS is only dropped when it has no active rule (the paper).
+    In lsq mode one constraint keeps the number of fitted columns under max_column_fraction of
+    the training equations, so the premise cannot buy a zero training error by over-fitting.
+    """
+
+    def __init__(self, layout: FuzzyGreyBoxLayout, training: JointData, constants, *,
+                 consequents: str = "lsq", encoding: str = "real", n_bits: int = 12,
+                 fls_switch: bool = True, error_measure: str = "relative_rms",
+                 max_column_fraction: float = 0.5, ridge: float = 1e-10, label: str = "greybox_fuzzy"):
+        _choice("consequents", consequents, CONSEQUENT_MODES)
+        _choice("encoding", encoding, ENCODINGS)
+        _choice("error_measure", error_measure, ERROR_MEASURES)
+        if not 0 < max_column_fraction <= 1:
+            raise ValueError(f"max_column_fraction must be in (0, 1], got {max_column_fraction}")
+        constants = np.asarray(constants, dtype=float)
+        if constants.shape != (layout.structure.n_unknowns,):
+            raise ValueError(f"constants must have shape ({layout.structure.n_unknowns},), got {constants.shape}")
+        self.layout, self.training, self.constants = layout, training, constants
+        self.consequents, self.encoding, self.fls_switch = consequents, encoding, fls_switch
+        self.error_measure, self.label = error_measure, label
+        self.workspace = Workspace.of(layout, training)
+        self.fit = LeastSquaresFit(ridge=ridge)
+        self.max_columns = int(max_column_fraction * training.n_samples * training.n_joints)
+        tsk = layout.tsk
+        self.genes_per_fls = tsk.n_premise_genes if consequents == "lsq" else tsk.n_genes
+        lower, upper = tsk.gene_bounds(premise_only=consequents == "lsq")
+        if fls_switch:
+            lower, upper = np.concatenate([[-1.0], lower]), np.concatenate([[1.0], upper])
+        n_c = len(layout.candidates)
+        self.gene_lower, self.gene_upper = np.tile(lower, n_c), np.tile(upper, n_c)
+        n_constr = 1 if consequents == "lsq" else 0
+        if encoding == "binary":
+            self.codec = GrayCodec(self.gene_lower, self.gene_upper, n_bits)
+            super().__init__(n_var=self.codec.n_var, n_obj=3, n_ieq_constr=n_constr, xl=0, xu=1, vtype=bool)
+        else:
+            self.codec = None
+            super().__init__(n_var=len(self.gene_lower), n_obj=3, n_ieq_constr=n_constr,
+                             xl=self.gene_lower, xu=self.gene_upper, vtype=float)
+
+    @property
+    def n_genes(self) -> int:
+        return len(self.gene_lower)
+
+    def genes(self, X) -> np.ndarray:
+        """Real genes (N, n_genes) of decision vectors X."""
+        X = np.atleast_2d(X)
+        if X.shape[1] != self.n_var:
+            raise ValueError(f"X must have {self.n_var} columns for problem {self.label!r}, got {X.shape[1]}")
+        return self.codec.decode(X) if self.codec is not None else np.clip(X.astype(float), self.xl, self.xu)
+
+    def decode(self, X) -> Decoded:
+        g = self.genes(X)
+        n_ind, n_c = len(g), len(self.layout.candidates)
+        per_fls = g.reshape(n_ind * n_c, -1)
+        switch = per_fls[:, 0] > 0 if self.fls_switch else np.ones(n_ind * n_c, bool)
+        tsk_genes = per_fls[:, 1:] if self.fls_switch else per_fls
+        pop = decode_premise(self.layout.tsk, tsk_genes) if self.consequents == "lsq" else decode(self.layout.tsk, tsk_genes)
+        return Decoded(pop, switch.reshape(n_ind, n_c))
+
+    def _structure(self, decoded: Decoded, used: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n_ind, n_c = used.shape
+        counts = decoded.fls.structure_counts()
+        mfs = (counts.n_mfs.reshape(n_ind, n_c) * used).sum(axis=1)
+        rules = (counts.n_rules.reshape(n_ind, n_c) * used).sum(axis=1)
+        tsk = self.layout.tsk
+        return mfs / (n_c * tsk.max_n_mfs), rules / (n_c * tsk.max_n_rules)  # eq. (10) ratios
+
+    def torques(self, decoded: Decoded, ws: Workspace):
+        """(tau (N, K, p), used (N, n_c), n_columns (N,) or None, fitted (constants, consequents) or None)."""
+        n_ind = decoded.fls_on.shape[0]
+        if self.consequents == "evolve":
+            tau = predict_population(self.layout, np.broadcast_to(self.constants, (n_ind, len(self.constants))),
+                                     decoded.fls, decoded.fls_on, ws)
+            used = decoded.fls_on & ~decoded.fls.is_constant.reshape(decoded.fls_on.shape)
+            return tau, used, None, None
+        constants, consequents, tau, n_active, used = self.fit.fit(self.layout, decoded.fls, decoded.fls_on, ws)
+        return tau, used, n_active, (constants, consequents)
+
+    def error(self, tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
+        if self.error_measure == "paper":
+            return paper_error(tau, measured)
+        return relative_rms_percent(tau, measured).sum(axis=-1)
+
+    def _evaluate(self, X, out, *args, **kwargs):
+        decoded = self.decode(X)
+        tau, used, n_active, _ = self.torques(decoded, self.workspace)
+        mfs, rules = self._structure(decoded, used)
+        out["F"] = np.column_stack([self.error(tau, self.workspace.tau), mfs, rules])
+        if n_active is not None:
+            out["G"] = ((n_active - self.max_columns) / self.max_columns)[:, None]
+
+    @staticmethod
+    def objval(F) -> np.ndarray:
+        """eq. (10): sum_j Err_j + NofMFs / maxNofMFs + NofRules / maxNofRules."""
+        return np.asarray(F).sum(axis=-1)
+
+    def model(self, x) -> FuzzyGreyBoxModel:
+        """The identified model of one decision vector (its consequents solved in lsq mode)."""
+        decoded = self.decode(np.atleast_2d(x)[:1])
+        _, used, _, fitted = self.torques(decoded, self.workspace)
+        fls = decoded.fls
+        constants = self.constants.copy()
+        if fitted is not None:
+            constants, consequents = fitted[0][0], fitted[1]
+            fls = fls.with_consequents(consequents)
+        return FuzzyGreyBoxModel(self.layout, constants, fls, used[0])
+
+    def constant_model(self) -> FuzzyGreyBoxModel:
+        """The constants-only model (every FLS off) this problem starts from."""
+        n_c = len(self.layout.candidates)
+        tsk = self.layout.tsk
+        fls = TSKPopulation(tsk, np.zeros((n_c, tsk.n_inputs, tsk.kmax)), np.ones((n_c, tsk.n_inputs, tsk.kmax)),
+                            np.zeros((n_c, tsk.n_inputs, tsk.kmax), bool), np.zeros((n_c, tsk.n_rules)),
+                            np.zeros((n_c, tsk.n_rules, tsk.n_inputs + 1)))
+        return FuzzyGreyBoxModel(self.layout, self.constants.copy(), fls, np.zeros(n_c, bool))
+
+
+def _choice(name: str, value, allowed) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
