@@ -186,6 +186,29 @@ class TSKLayout:
         idx = offsets[:, None] + np.arange(self.kmax)[None, :]
         return _readonly(np.where(self.mf_mask, idx, 0).astype(np.intp))
 
+    @cached_property
+    def mf_input(self) -> np.ndarray:
+        """(sum k_i,) int: input of each MF in flat (gene) order."""
+        return _readonly(np.repeat(np.arange(self.n_inputs), self.n_mfs).astype(np.intp))
+
+    @cached_property
+    def rule_mf_index(self) -> np.ndarray:
+        """(M, n) int: flat index of the MF rule l uses on input i."""
+        offsets = np.concatenate([[0], np.cumsum(self.n_mfs)[:-1]]).astype(np.intp)
+        return _readonly(offsets[None, :] + self.rule_grid)
+
+    @cached_property
+    def rule_mf_indicator(self) -> np.ndarray:
+        """(M, sum k_i) float 0/1: rule l uses MF s; turns sums over MFs into one matmul."""
+        a = np.zeros((self.n_rules, self.max_n_mfs))
+        a[np.arange(self.n_rules)[:, None], self.rule_mf_index] = 1.0
+        return _readonly(a)
+
+    @cached_property
+    def mf_input_indicator(self) -> np.ndarray:
+        """(sum k_i, n) float 0/1: MF s lies on input i."""
+        return _readonly((self.mf_input[:, None] == np.arange(self.n_inputs)[None, :]).astype(float))
+
     # ---- gene bounds ---------------------------------------------------------------------
     def gene_bounds(self, premise_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """(lower, upper) arrays of length n_genes (or n_premise_genes) in the documented order."""

@@ -43,7 +43,8 @@ class TSKPopulation:
     - rule l is active iff omega_l > 0 and, on every relevant input, its MF is on; on an
       irrelevant input only the rule with MF index 0 survives, so active rules form a grid
       over relevant inputs without duplicates;
-    - an FLS without an active rule is constant (`is_constant`); it evaluates to zeros.
+    - an FLS without an active rule is constant (`is_constant`); it evaluates to zeros. This
+      includes all MFs off: no relevant input leaves no rule (not a lone bias rule).
     Arrays are copied and read-only, so the cached structure cannot go stale.
     """
 
@@ -114,12 +115,12 @@ class TSKPopulation:
     @cached_property
     def rule_active(self) -> np.ndarray:
         """(N, M) bool: weight > 0 and the rule's MF is on for every relevant input
-        (index 0 on irrelevant inputs)."""
+        (index 0 on irrelevant inputs); no rule is active without a relevant input."""
         grid = self.layout.rule_grid  # (M, n)
         on = self.mf_on[:, np.arange(self.layout.n_inputs)[None, :], grid]  # (N, M, n)
         rel = self.input_relevant[:, None, :]
         ok = np.where(rel, on, grid[None] == 0)
-        return ok.all(axis=2) & (self.rule_weight > 0)
+        return ok.all(axis=2) & (self.rule_weight > 0) & self.input_relevant.any(axis=1)[:, None]
 
     @cached_property
     def is_constant(self) -> np.ndarray:
