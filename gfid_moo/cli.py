@@ -110,6 +110,57 @@ def cmd_reduce(args) -> int:
     return 0
 
 
+def cmd_identify(args) -> int:
+    from gfid_moo.data.files import read_joint_data, write_table
+    from gfid_moo.greybox.model_file import save_model
+    from gfid_moo.identification.fuzzy_identification import identify
+    from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
+
+    definition = ProblemDefinition.from_toml(args.problem)
+    data = read_joint_data(args.data) if args.data else None
+    test = read_joint_data(args.test, n_joints=data.n_joints if data else None) if args.test else None
+    built = definition.build(data, test)
+    problem = built.problem
+    print(f"training on {built.training.n_samples} of {built.data.n_samples} samples "
+          f"({problem.consequents} consequents, {problem.encoding} encoding, {problem.n_var} variables)",
+          file=sys.stderr)
+    result = identify(problem, args.algorithm, args.seed, args.evals, args.pop_size, args.tolerance,
+                      verbose=not args.quiet)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    test_data = built.test
+    write_table(result.pareto_table(test_data), out / "pareto.csv")
+    summary = {
+        "problem": definition.label, "algorithm": args.algorithm, "seed": args.seed, "n_eval": result.n_eval,
+        "seconds": round(result.seconds, 2), "n_training_samples": built.training.n_samples,
+        "chosen": {"F": result.F[result.chosen].tolist(), "fls": result.model.fls_names,
+                   "rule": f"fewest MFs + rules within {args.tolerance:.0%} of the best training error"},
+    }
+    if test_data is not None:
+        summary["chosen"]["test_rel_rms_percent"] = relative_rms_percent(result.model.predict(test_data),
+                                                                        test_data.tau).tolist()
+    save_model(result.model, out / "model.json", meta=summary)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def cmd_predict(args) -> int:
+    import pandas as pd
+
+    from gfid_moo.data.files import read_joint_data, write_table
+    from gfid_moo.greybox.model_file import load_model
+
+    model = load_model(args.model)
+    data = read_joint_data(args.data, n_joints=model.layout.structure.n_joints)
+    tau = model.predict(data)
+    frame = pd.DataFrame({"t": data.t_s, **{f"tau{j + 1}": tau[:, j] for j in range(tau.shape[1])}})
+    write_table(frame, args.out)
+    print(f"{args.out}: predicted torques for {data.n_samples} samples")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gfid-moo", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -134,6 +185,25 @@ def build_parser() -> argparse.ArgumentParser:
             command.add_argument("--sn", type=float, default=4.0, help="condition-number bound S_n")
             command.add_argument("--tol", type=float, default=5e-4, help="singular-value change tolerance")
             command.add_argument("--out", default=None, help="write the selected samples to this data file")
+    identify = sub.add_parser("identify", help="evolve the fuzzy grey-box model (section 5)")
+    identify.add_argument("data", nargs="?", default=None, help="training data file (default: as the problem says)")
+    identify.add_argument("--problem", required=True, help="problem definition, e.g. problems/scara.toml")
+    identify.add_argument("--test", default=None, help="test data file (default: the problem's test path)")
+    identify.add_argument("--algorithm", default="nsga2", help="mpga | nsga2 | smsemoa | agemoea2")
+    identify.add_argument("--seed", type=int, default=0)
+    identify.add_argument("--evals", type=int, default=10_000, help="budget of objective evaluations")
+    identify.add_argument("--pop-size", type=int, default=100)
+    identify.add_argument("--tolerance", type=float, default=0.05,
+                          help="choose the simplest model within this relative error of the best")
+    identify.add_argument("--out", required=True, help="output folder: pareto.csv, model.json, summary.json")
+    identify.add_argument("--quiet", action="store_true")
+    identify.set_defaults(run=cmd_identify)
+
+    predict = sub.add_parser("predict", help="torques of an identified model on a data file")
+    predict.add_argument("model", help="model.json written by identify")
+    predict.add_argument("data", help="joint data file with the model's joints")
+    predict.add_argument("--out", required=True, help="PRED.csv or PRED.parquet (t, tau1..taup)")
+    predict.set_defaults(run=cmd_predict)
     return parser
 
 
@@ -141,7 +211,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
-    except (DataError, StructureError, ValueError, FileNotFoundError) as err:
+    except (DataError, StructureError, ValueError, FileNotFoundError, RuntimeError) as err:
         print(f"gfid-moo {args.command}: error: {err}", file=sys.stderr)
         return 2
 

@@ -1,0 +1,37 @@
+"""Algorithms by name, with operators that fit the problem's encoding."""
+from __future__ import annotations
+
+from pymoo.algorithms.moo.age2 import AGEMOEA2
+from pymoo.algorithms.moo.nsga2 import NSGA2
+from pymoo.algorithms.moo.sms import SMSEMOA
+from pymoo.operators.crossover.pntx import TwoPointCrossover
+from pymoo.operators.mutation.bitflip import BitflipMutation
+from pymoo.operators.sampling.rnd import BinaryRandomSampling
+
+from gfid_moo.algorithms.multi_population_ga import MultiPopulationGA
+
+ALGORITHMS = ("mpga", "nsga2", "smsemoa", "agemoea2")
+PYMOO_MOEAS = {"nsga2": NSGA2, "smsemoa": SMSEMOA, "agemoea2": AGEMOEA2}
+
+
+def is_binary(problem) -> bool:
+    return problem.vtype is bool
+
+
+def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: int = 4):
+    """pymoo's MOEAs get binary operators on Gray-coded problems (two-point crossover 0.8, bit flips, the
+    paper's choice) and their own real-valued defaults otherwise; mpga is the paper's GA (binary only:
+    wrap real problems with GrayCodedProblem)."""
+    if name not in ALGORITHMS:
+        raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {name!r}")
+    if name == "mpga":
+        if not is_binary(problem):
+            raise ValueError("mpga evolves bit strings: use a binary encoding or wrap the problem in GrayCodedProblem")
+        if pop_size % n_subpopulations:
+            raise ValueError(f"pop_size {pop_size} must be a multiple of n_subpopulations {n_subpopulations}")
+        return MultiPopulationGA(n_subpopulations=n_subpopulations, subpopulation_size=pop_size // n_subpopulations)
+    operators = {}
+    if is_binary(problem):
+        operators = dict(sampling=BinaryRandomSampling(), crossover=TwoPointCrossover(prob=0.8),
+                         mutation=BitflipMutation(prob=1.0, prob_var=None))
+    return PYMOO_MOEAS[name](pop_size=pop_size, eliminate_duplicates=True, **operators)

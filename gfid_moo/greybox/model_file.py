@@ -1,0 +1,145 @@
+"""Identified models as readable JSON: structure, constants and, per FLS, its inputs, MFs and rules."""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from gfid_moo.fuzzy import TSKLayout, TSKPopulation
+from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel
+from gfid_moo.greybox.structure import GreyBoxStructure, StructureError
+
+FORMAT = "gfid_moo.fuzzy_greybox_model/1"
+
+
+class ModelFileError(ValueError):
+    """A model file that is corrupt, incomplete or does not fit the data it is used with."""
+
+
+def model_to_dict(model: FuzzyGreyBoxModel, meta: dict | None = None) -> dict:
+    layout, tsk, fls = model.layout, model.layout.tsk, model.fls
+    inputs = [f"q{j + 1}" for j in layout.input_joints]
+    functions = {}
+    candidate_of = {u: c for c, u in enumerate(layout.candidates)}
+    for u, name in enumerate(layout.structure.names):
+        entry = {"constant": float(model.constants[u]), "fls": None}
+        c = candidate_of.get(u)
+        if c is not None and model.fls_on[c]:
+            relevant = fls.input_relevant[c]
+            mfs = [
+                {"input": inputs[i], "mf": j + 1, "centre": float(fls.centres[c, i, j]),
+                 "spread": float(fls.spreads[c, i, j])}
+                for i in range(tsk.n_inputs) for j in range(tsk.n_mfs[i]) if fls.mf_on[c, i, j]
+            ]
+            rules = []
+            for rule in np.flatnonzero(fls.rule_active[c]):
+                grid = tsk.rule_grid[rule]
+                cons = fls.consequents[c, rule]
+                rules.append({
+                    "if": {inputs[i]: int(grid[i]) + 1 for i in range(tsk.n_inputs) if relevant[i]},
+                    "weight": float(fls.rule_weight[c, rule]),
+                    "then": {"bias": float(cons[0]), **{inputs[i]: float(cons[i + 1])
+                                                        for i in range(tsk.n_inputs) if relevant[i]}},
+                })
+            entry["fls"] = {"scale": float(layout.output_scale[c]),
+                            "inputs": [inputs[i] for i in range(tsk.n_inputs) if relevant[i]],
+                            "mfs": mfs, "rules": rules}
+        functions[name] = entry
+    return {
+        "format": FORMAT,
+        "equation": "D(q) = constant + scale * FLS(x), x = 2 (q - q_lower) / (q_upper - q_lower) - 1",
+        "structure": {"label": layout.structure.label, "n_joints": layout.structure.n_joints,
+                      "velocity_terms": layout.structure.velocity_terms, "unknowns": layout.structure.names},
+        "fls_candidates": layout.candidate_names,
+        "inputs": {"joints": inputs, "q_lower": layout.q_lower.tolist(), "q_upper": layout.q_upper.tolist(),
+                   "mfs_per_input": list(tsk.n_mfs)},
+        "functions": functions,
+        "meta": meta or {},
+    }
+
+
+def _require(mapping, key, where):
+    if not isinstance(mapping, dict) or key not in mapping:
+        raise ModelFileError(f"{where}: missing key {key!r}")
+    return mapping[key]
+
+
+def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
+    if _require(spec, "format", source) != FORMAT:
+        raise ModelFileError(f"{source}: format {spec['format']!r} is not {FORMAT!r}")
+    st = _require(spec, "structure", source)
+    try:
+        structure = GreyBoxStructure.from_names(int(_require(st, "n_joints", source)), _require(st, "unknowns", source),
+                                                st.get("label", "model"), st.get("velocity_terms", "independent"))
+        inputs = _require(spec, "inputs", source)
+        joint_names = _require(inputs, "joints", source)
+        input_joints = tuple(int(name[1:]) - 1 for name in joint_names)
+        q_lower = np.array(_require(inputs, "q_lower", source), dtype=float)
+        q_upper = np.array(_require(inputs, "q_upper", source), dtype=float)
+        n_mfs = tuple(int(k) for k in _require(inputs, "mfs_per_input", source))
+        candidates = tuple(structure.index(n) for n in _require(spec, "fls_candidates", source))
+        functions = _require(spec, "functions", source)
+        missing = [n for n in structure.names if n not in functions]
+        if missing:
+            raise ModelFileError(f"{source}: functions miss {missing}")
+        if q_lower.shape != (structure.n_joints,) or q_upper.shape != (structure.n_joints,):
+            raise ModelFileError(f"{source}: q_lower/q_upper must have {structure.n_joints} entries")
+        tsk = TSKLayout(n_mfs, -np.ones(len(n_mfs)), np.ones(len(n_mfs)))
+        n_c, n, kmax, m = len(candidates), tsk.n_inputs, tsk.kmax, tsk.n_rules
+        centres, spreads = np.zeros((n_c, n, kmax)), np.ones((n_c, n, kmax))
+        mf_on = np.zeros((n_c, n, kmax), bool)
+        weights, consequents = np.zeros((n_c, m)), np.zeros((n_c, m, n + 1))
+        scale, fls_on = np.ones(n_c), np.zeros(n_c, bool)
+        constants = np.array([float(functions[name]["constant"]) for name in structure.names])
+        position = {name: i for i, name in enumerate(joint_names)}
+        for c, u in enumerate(candidates):
+            fls = functions[structure.names[u]].get("fls")
+            if fls is None:
+                continue
+            fls_on[c], scale[c] = True, float(fls["scale"])
+            for mf in fls["mfs"]:
+                i, j = position[mf["input"]], int(mf["mf"]) - 1
+                centres[c, i, j], spreads[c, i, j], mf_on[c, i, j] = float(mf["centre"]), float(mf["spread"]), True
+            for rule in fls["rules"]:
+                index = [0] * n
+                for name, j in rule["if"].items():
+                    index[position[name]] = int(j) - 1
+                flat = int(np.ravel_multi_index(index, n_mfs))
+                weights[c, flat] = float(rule["weight"])
+                consequents[c, flat, 0] = float(rule["then"]["bias"])
+                for name, value in rule["then"].items():
+                    if name != "bias":
+                        consequents[c, flat, position[name] + 1] = float(value)
+        layout = FuzzyGreyBoxLayout(structure, candidates, input_joints, q_lower, q_upper, tsk, scale)
+        population = TSKPopulation(tsk, centres, spreads, mf_on, weights, consequents)
+        return FuzzyGreyBoxModel(layout, constants, population, fls_on)
+    except ModelFileError:
+        raise
+    except (StructureError, KeyError, IndexError, TypeError, ValueError) as err:
+        raise ModelFileError(f"{source}: invalid model: {type(err).__name__}: {err}") from err
+
+
+def save_model(model: FuzzyGreyBoxModel, path, meta: dict | None = None) -> Path:
+    """Write atomically, so an interrupted save never leaves a half-written model."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as handle:
+        json.dump(model_to_dict(model, meta), handle, indent=2)
+        handle.write("\n")
+    os.replace(tmp, path)
+    return path
+
+
+def load_model(path) -> FuzzyGreyBoxModel:
+    path = Path(path)
+    try:
+        spec = json.loads(path.read_text())
+    except OSError as err:
+        raise ModelFileError(f"{path}: cannot read: {err}") from err
+    except json.JSONDecodeError as err:
+        raise ModelFileError(f"{path}: not valid JSON: {err}") from err
+    return model_from_dict(spec, source=str(path))
