@@ -1,9 +1,6 @@
 """Algorithms by name, with operators that fit the problem's encoding."""
 from __future__ import annotations
 
-from pymoo.algorithms.moo.age2 import AGEMOEA2
-from pymoo.algorithms.moo.nsga2 import NSGA2
-from pymoo.algorithms.moo.sms import SMSEMOA
 from pymoo.operators.crossover.pntx import TwoPointCrossover
 from pymoo.operators.mutation.bitflip import BitflipMutation
 from pymoo.operators.sampling.rnd import BinaryRandomSampling
@@ -11,7 +8,18 @@ from pymoo.operators.sampling.rnd import BinaryRandomSampling
 from gfid_moo.algorithms.multi_population_ga import MultiPopulationGA
 
 ALGORITHMS = ("mpga", "nsga2", "smsemoa", "agemoea2")
-PYMOO_MOEAS = {"nsga2": NSGA2, "smsemoa": SMSEMOA, "agemoea2": AGEMOEA2}
+
+
+def _pymoo_moea(name: str):
+    """Imported on use: AGE-MOEA2 pulls in numba (a few seconds of start-up)."""
+    if name == "nsga2":
+        from pymoo.algorithms.moo.nsga2 import NSGA2
+        return NSGA2
+    if name == "smsemoa":
+        from pymoo.algorithms.moo.sms import SMSEMOA
+        return SMSEMOA
+    from pymoo.algorithms.moo.age2 import AGEMOEA2
+    return AGEMOEA2
 
 
 def is_binary(problem) -> bool:
@@ -34,4 +42,4 @@ def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: in
     if is_binary(problem):
         operators = dict(sampling=BinaryRandomSampling(), crossover=TwoPointCrossover(prob=0.8),
                          mutation=BitflipMutation(prob=1.0, prob_var=None))
-    return PYMOO_MOEAS[name](pop_size=pop_size, eliminate_duplicates=True, **operators)
+    return _pymoo_moea(name)(pop_size=pop_size, eliminate_duplicates=True, **operators)
