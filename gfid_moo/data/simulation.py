@@ -1,0 +1,318 @@
+"""Training and test data by simulation (sections 4 and 6).
+
+`simulate_pid` is the paper's experiment: a well-tuned simple PID (no model
+feedforward) tracks a persistently exciting path; the controller's output is
+the measured torque; q, dq and tau are logged every dt_s (5 ms in the paper)
+with measurement noise; the accelerations come from windowed polynomial fits
+and q, dq, tau pass through the same low-pass (parallel filtering).
+
+`random_test_path` is the paper's "complex random path" for testing: another
+random path, noise-free, with exact accelerations and exact torques.
+
+Timing and integration, chosen by measuring the model-consistency error (the
+relative RMS of tau - rnea(q, dq, ddq) - f dq on filtered noise-free SCARA
+data, 20,000 samples; benchmarks/bench_simulation.py prints it per robot):
+- The controller runs at control_rate_hz (1 kHz) and holds its output
+  (zero-order hold) until the next control instant. The physics take one
+  explicit-midpoint (RK2) step per control period: 1e-5 to 3e-5, as good as
+  RK4 (0.7e-5 to 1.2e-5) at half the aba calls; semi-implicit Euler leaves
+  1e-3 to 2e-3 with one step and 3e-4 to 4e-4 with four sub-steps.
+- A held torque acts, on average, half a control period late, so logging the
+  controller output at the sample instant biases the torque-acceleration
+  relation by 0.14-0.22 %. The logged torque is the mean applied torque over
+  the control period centred on the sample instant, (u(t_k - h) + u(t_k)) / 2,
+  which removes that bias (the 1e-5 to 3e-5 above).
+- The controller sees the same noisy position and velocity measurements that
+  are logged (one sensor), so measurement noise also drives the torque.
+- The run starts WARMUP_S before the logged record (the path is periodic) on
+  the path with an empty integrator, so the logged data carry no start-up
+  transient and the controller uses no model knowledge at all.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from gfid_moo.data.derivatives import DEFAULT_ORDER, DEFAULT_WINDOW, filter_and_differentiate
+from gfid_moo.data.excitation import FourierPath, excitation_path
+from gfid_moo.data.joint_data import DataError, JointData
+from gfid_moo.robots.robot import Robot
+
+TRAINING_STREAM = 0  # SeedSequence keys: the training and test paths never coincide
+TEST_STREAM = 1
+NOISE_STREAM = 2
+DEFAULT_BANDWIDTH_RAD_S = 40.0
+WARMUP_S = 1.0
+PROGRESS_STEPS = 100
+
+
+NOISE_FIELDS = ("position_std", "velocity_std", "torque_std")
+# Defaults per joint kind (the same for every seed):
+# revolute: 2e-6 rad (a 19-bit motor encoder behind a 100:1 gear, ~16 counts),
+#   2e-4 rad/s (that encoder differentiated at 1 kHz and smoothed), 0.05 N m
+#   (5 mA of motor current noise at 0.1 N m/A through the gear);
+# prismatic (10 mm ball screw): 3e-7 m, 3e-5 m/s, 0.3 N (the same motor-side noise).
+REVOLUTE_NOISE = (2e-6, 2e-4, 0.05)
+PRISMATIC_NOISE = (3e-7, 3e-5, 0.3)
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """Zero-mean Gaussian measurement noise, independent per sample and joint.
+
+    position_std [rad | m], velocity_std [rad/s | m/s], torque_std [N m | N]: a scalar
+    (all joints), a (p,) sequence, or None for the default of each joint's kind
+    (REVOLUTE_NOISE, PRISMATIC_NOISE above; seed-independent). NoiseModel.none() is
+    noise-free.
+    """
+
+    position_std: float | tuple | None = None
+    velocity_std: float | tuple | None = None
+    torque_std: float | tuple | None = None
+
+    def __post_init__(self):
+        for name in NOISE_FIELDS:
+            raw = getattr(self, name)
+            if raw is None:
+                continue
+            value = np.asarray(raw, dtype=float)
+            if value.ndim > 1 or np.any(~np.isfinite(value)) or np.any(value < 0):
+                raise ValueError(f"NoiseModel.{name} must be None, a finite scalar or (p,) sequence >= 0, got {raw!r}")
+            object.__setattr__(self, name, tuple(float(v) for v in value) if value.ndim == 1 else float(value))
+
+    @classmethod
+    def none(cls) -> "NoiseModel":
+        return cls(0.0, 0.0, 0.0)
+
+    @property
+    def is_none(self) -> bool:
+        return all(getattr(self, n) is not None and not np.any(getattr(self, n)) for n in NOISE_FIELDS)
+
+    def stds(self, prismatic) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per-joint (position, velocity, torque) stds for joints whose kinds are `prismatic` (p,) bool."""
+        prismatic = np.asarray(prismatic, dtype=bool).reshape(-1)
+        p = len(prismatic)
+        out = []
+        for i, name in enumerate(NOISE_FIELDS):
+            raw = getattr(self, name)
+            if raw is None:
+                value = np.where(prismatic, PRISMATIC_NOISE[i], REVOLUTE_NOISE[i])
+            else:
+                value = np.asarray(raw, dtype=float)
+                if value.ndim == 1 and value.shape != (p,):
+                    raise ValueError(f"NoiseModel.{name} has {len(value)} values for a {p}-joint robot")
+            out.append(np.broadcast_to(value, (p,)).astype(float))
+        return out[0], out[1], out[2]
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """Decentralised PID u = kp e + kd de/dt + ki int(e) dt per joint [N m/rad, N m s/rad, N m/(rad s)]."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+    ki: np.ndarray
+
+
+def pid_gains(robot: Robot, q_samples, bandwidth_rad_s: float = DEFAULT_BANDWIDTH_RAD_S) -> PIDGains:
+    """Gains placing a triple closed-loop pole at -bandwidth_rad_s for the mean joint inertia.
+
+    With m_i the mean of H_ii(q) over q_samples: kp = 3 m w^2, kd = 3 m w, ki = m w^3,
+    so m s^3 + kd s^2 + kp s + ki = m (s + w)^3 for a decoupled joint.
+    """
+    if not (bandwidth_rad_s > 0):
+        raise ValueError(f"bandwidth_rad_s must be > 0, got {bandwidth_rad_s!r}")
+    data = robot.model.createData()
+    m = np.mean([np.diag(pin.crba(robot.model, data, q)) for q in np.atleast_2d(q_samples)], axis=0)
+    w = float(bandwidth_rad_s)
+    return PIDGains(kp=3 * m * w**2, kd=3 * m * w, ki=m * w**3)
+
+
+def _control_ratio(dt_s: float, control_rate_hz: float) -> int:
+    if not (np.isfinite(dt_s) and dt_s > 0):
+        raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
+    if not (np.isfinite(control_rate_hz) and control_rate_hz > 0):
+        raise ValueError(f"control_rate_hz must be > 0, got {control_rate_hz!r}")
+    ratio = dt_s * control_rate_hz
+    r = int(round(ratio))
+    if r < 1 or abs(ratio - r) > 1e-9 * ratio:
+        raise ValueError(
+            f"dt_s * control_rate_hz must be a whole number >= 1 (control steps per logged sample), "
+            f"got {dt_s} s * {control_rate_hz} Hz = {ratio}"
+        )
+    return r
+
+
+def _check_robot(robot) -> None:
+    if not isinstance(robot, Robot):
+        raise TypeError(f"robot must be a gfid_moo.robots.Robot (see load_robot), got {type(robot).__name__}")
+
+
+def _check_samples(n_samples, minimum: int) -> int:
+    if isinstance(n_samples, bool) or int(n_samples) != n_samples or n_samples < minimum:
+        raise ValueError(f"n_samples must be an integer >= {minimum}, got {n_samples!r}")
+    return int(n_samples)
+
+
+def _run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarray, h_s: float,
+             ratio: int, n_warmup: int, progress) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Closed loop at the control rate; returns true q, dq and the logged torque at every ratio-th step.
+
+    ref_q, ref_dq (n_steps, p) are the desired path minus the measurement noise, so the
+    error e = ref_q - q is the one the controller sees. One explicit-midpoint step per
+    control period with the torque held (zero-order hold).
+    """
+    model = robot.model
+    data = model.createData()
+    n_steps, p = ref_q.shape
+    kp, kd, ki_h = gains.kp, gains.kd, gains.ki * h_s
+    # u = kp e + kd (ref_dq - dq) + ki_h (sum of past e + e). With R = sum of past ref_q and
+    # Q = sum of past q (a state): u = C - K [q, dq, Q], C = (kp + ki_h) ref_q + kd ref_dq + ki_h R
+    past_ref = np.cumsum(ref_q, axis=0) - ref_q
+    c_all = (kp + ki_h) * ref_q + kd * ref_dq + ki_h * past_ref
+    k_state = np.hstack([np.diag(kp + ki_h), np.diag(kd), np.diag(ki_h)])
+    k_net = k_state + np.hstack([np.zeros((p, p)), np.diag(robot.friction), np.zeros((p, p))])
+    half = np.full(p, 0.5 * h_s)
+    step = np.full(p, h_s)
+    friction_half = robot.friction * half
+
+    state = np.zeros(3 * p)
+    q, dq, q_sum = state[:p], state[p:2 * p], state[2 * p:]
+    q[:] = ref_q[0]
+    dq[:] = ref_dq[0]
+    aba, dot = pin.aba, np.dot
+
+    n_log = (n_steps - n_warmup) // ratio
+    q_log, dq_log, tau_log = (np.empty((n_log, p)) for _ in range(3))
+    chunk = max(ratio, (n_steps // PROGRESS_STEPS) // ratio * ratio)
+    states = np.empty((chunk, 3 * p))
+    u_previous = np.zeros(p)
+    for start in range(0, n_steps, chunk):
+        stop = min(start + chunk, n_steps)
+        block = states[: stop - start]
+        # the inner loop is pure per-step work: ~12 small numpy operations and two aba calls
+        for row, c in zip(block, c_all[start:stop]):
+            row[:] = state
+            net = c - dot(k_net, state)  # motor torque minus friction, held over the period
+            ddq1 = aba(model, data, q, dq, net)
+            dq_mid = dq + half * ddq1
+            ddq2 = aba(model, data, q + half * dq, dq_mid, net - friction_half * ddq1)
+            q_sum += q
+            q += step * dq_mid
+            dq += step * ddq2
+        u = c_all[start:stop] - block @ k_state.T
+        first = max(start, n_warmup)
+        rows = np.arange(first + (-(first - n_warmup)) % ratio, stop, ratio)
+        if len(rows):
+            k = (rows - n_warmup) // ratio
+            local = rows - start
+            before = np.where(local > 0, local - 1, 0)
+            u_before = np.where((local > 0)[:, None], u[before], u_previous)
+            q_log[k], dq_log[k] = block[local, :p], block[local, p:2 * p]
+            tau_log[k] = 0.5 * (u_before + u[local])  # mean applied torque over [t - h/2, t + h/2]
+        u_previous = u[-1].copy()
+        if progress is not None:
+            progress(stop / n_steps)
+    return q_log, dq_log, tau_log
+
+
+def simulate_pid(
+    robot: Robot, n_samples: int = 55_000, seed: int = 0, dt_s: float = 0.005,
+    control_rate_hz: float = 1000.0, noise: NoiseModel = NoiseModel(), filter_window: int = DEFAULT_WINDOW,
+    filter_order: int = DEFAULT_ORDER, progress=None, *, bandwidth_rad_s: float = DEFAULT_BANDWIDTH_RAD_S,
+    path: FourierPath | None = None,
+) -> JointData:
+    """PID-controlled run along a random exciting path (section 4), logged every dt_s.
+
+    The path (unless given) is `excitation_path(robot, n_samples * dt_s, rng)` with rng
+    derived from `seed`; the noise has its own generator derived from `seed`. `progress`,
+    if given, is called with the completed fraction in (0, 1]. Returns filtered q, dq, tau
+    and ddq (Savitzky-Golay derivative of dq); meta records robot, seed, noise, filter,
+    controller and the RMS tracking error [rad | m].
+    """
+    _check_robot(robot)
+    n_samples = _check_samples(n_samples, 3)
+    ratio = _control_ratio(dt_s, control_rate_hz)
+    if not isinstance(noise, NoiseModel):
+        raise TypeError(f"noise must be a NoiseModel, got {type(noise).__name__}")
+    if progress is not None and not callable(progress):
+        raise TypeError(f"progress must be callable(fraction) or None, got {type(progress).__name__}")
+    p = robot.n_joints
+    duration_s = n_samples * dt_s
+    path_seed, noise_seed = (np.random.SeedSequence([int(seed), stream]) for stream in (TRAINING_STREAM, NOISE_STREAM))
+    if path is None:
+        path = excitation_path(robot, duration_s, np.random.default_rng(path_seed))
+    elif not isinstance(path, FourierPath) or path.n_joints != p:
+        raise ValueError(f"path must be a FourierPath for {p} joints, got {path!r}")
+    h_s = 1.0 / control_rate_hz
+    n_steps = n_samples * ratio
+    n_warmup = int(np.ceil(WARMUP_S / dt_s)) * ratio
+    t_ctrl = (np.arange(n_warmup + n_steps) - n_warmup) * h_s
+    q_des, dq_des, _ = _desired(path, t_ctrl, n_warmup, n_steps, h_s)
+
+    rng = np.random.default_rng(noise_seed)
+    q_std, dq_std, tau_std = noise.stds(robot.prismatic)
+    q_noise = rng.standard_normal(q_des.shape) * q_std
+    dq_noise = rng.standard_normal(q_des.shape) * dq_std
+    tau_noise = rng.standard_normal((n_samples, p)) * tau_std
+
+    gains = pid_gains(robot, q_des[n_warmup::max(1, n_steps // 200)], bandwidth_rad_s)
+    q_true, dq_true, tau = _run_pid(robot, gains, q_des - q_noise, dq_des - dq_noise, h_s, ratio, n_warmup,
+                                    progress)
+    logged = slice(n_warmup, None, ratio)
+    q_meas = q_true + q_noise[logged]
+    dq_meas = dq_true + dq_noise[logged]
+    tau_meas = tau + tau_noise
+    t_s = np.arange(n_samples) * dt_s
+    filtered = filter_and_differentiate(t_s, q_meas, dq_meas, tau_meas, filter_window, filter_order)
+    tracking = q_true - q_des[logged]
+    meta = {
+        "robot": robot.name, "seed": int(seed),
+        "noise": {"position_std": q_std.tolist(), "velocity_std": dq_std.tolist(), "torque_std": tau_std.tolist()},
+        "filter": {"kind": "savgol", "window": int(filter_window), "order": int(filter_order),
+                   "acceleration_from": "velocity"},
+        "controller": {"kind": "pid", "rate_hz": float(control_rate_hz), "bandwidth_rad_s": float(bandwidth_rad_s),
+                       "kp": gains.kp.tolist(), "kd": gains.kd.tolist(), "ki": gains.ki.tolist(),
+                       "integrator": "midpoint", "torque_log": "period mean"},
+        "path": {"kind": "fourier", "period_s": path.period_s, "n_harmonics": path.n_harmonics},
+        "tracking_rms": np.sqrt(np.mean(tracking**2, axis=0)).tolist(),
+        "tracking_max": np.abs(tracking).max(axis=0).tolist(),
+    }
+    try:
+        return JointData(t_s, filtered["q"], filtered["dq"], filtered["ddq"], filtered["tau"],
+                         source=f"simulate_pid({robot.name}, seed={seed})", meta=meta)
+    except DataError as err:
+        raise DataError(f"simulation of {robot.name!r} diverged (unstable controller?): {err}") from err
+
+
+def _desired(path: FourierPath, t_ctrl: np.ndarray, n_warmup: int, n_steps: int, h_s: float):
+    """The path at the control instants; the FFT grid when the record is whole periods."""
+    _, q, dq, ddq = path.sample(n_steps, h_s)
+    if n_warmup == 0:
+        return q, dq, ddq
+    periods = n_steps * h_s / path.period_s
+    if abs(periods - round(periods)) < 1e-9 * max(periods, 1.0) and n_warmup <= n_steps:
+        return tuple(np.concatenate([a[n_steps - n_warmup:], a]) for a in (q, dq, ddq))
+    head = path.evaluate(t_ctrl[:n_warmup])
+    return tuple(np.concatenate([a, b]) for a, b in zip(head, (q, dq, ddq)))
+
+
+def random_test_path(robot: Robot, n_samples: int = 10_000, seed: int = 1, dt_s: float = 0.005) -> JointData:
+    """The paper's "complex random path" for testing (section 6).
+
+    Another random Fourier path (its own SeedSequence stream, so never the training path
+    of the same seed), noise-free, with analytic q, dq, ddq and tau = robot.true_torque.
+    """
+    _check_robot(robot)
+    n_samples = _check_samples(n_samples, 1)
+    if not (np.isfinite(dt_s) and dt_s > 0):
+        raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), TEST_STREAM]))
+    path = excitation_path(robot, n_samples * dt_s, rng)
+    t_s, q, dq, ddq = path.sample(n_samples, dt_s)
+    tau = robot.true_torque(q, dq, ddq)
+    meta = {"robot": robot.name, "seed": int(seed), "noise": None, "kind": "random test path",
+            "path": {"kind": "fourier", "period_s": path.period_s, "n_harmonics": path.n_harmonics}}
+    return JointData(t_s, q, dq, ddq, tau, source=f"random_test_path({robot.name}, seed={seed})", meta=meta)

@@ -1,0 +1,144 @@
+"""What a robot is: a Pinocchio model with viscous friction and the ranges a path may use.
+
+The `Robot` is an immutable description (Pinocchio's Model/Data split): it holds
+no work buffers; every method that computes creates its own `pin.Data`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+
+PARITIES = ("all", "even", "odd")
+
+
+class RobotError(ValueError):
+    """A robot description that cannot be used, with a message naming what is wrong."""
+
+
+def prismatic_joints(model: pin.Model) -> np.ndarray:
+    """(nv,) True for prismatic joints (PX, PY, PZ, unaligned), False for revolute ones."""
+    kinds = [model.joints[j].shortname() for j in range(1, model.njoints)]
+    return np.array([k.startswith("JointModelP") and not k.startswith("JointModelPlanar") for k in kinds])
+
+
+def _vector(name: str, value, n: int, robot: str) -> np.ndarray:
+    array = np.array(value, dtype=float).reshape(-1) if np.ndim(value) else np.full(n, float(value))
+    if array.shape != (n,):
+        raise RobotError(f"robot {robot!r}: {name} must have shape ({n},), got {np.shape(value)}")
+    if not np.all(np.isfinite(array)):
+        raise RobotError(f"robot {robot!r}: {name} must be finite, got {array}")
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A p-joint serial robot for identification experiments.
+
+    name      label used in data sources and metadata
+    model     pin.Model; `model.armature` holds the reflected rotor inertias
+              [kg m^2 | kg] and is used by rnea/crba/aba
+    friction  (p,) viscous coefficients f_i of eq. (1) [N m s/rad | N s/m];
+              Pinocchio ignores model.damping/friction, so they live here
+    q_lower, q_upper  (p,) joint range a path may use [rad | m]
+    dq_max    (p,) speed limit a path may use [rad/s | m/s]
+    path_parity  per joint "all", "even" or "odd": the harmonics an excitation
+              path may use (gfid_moo.data.excitation). Joint groups whose
+              dynamics do not couple can be given disjoint sets (even vs odd) so
+              that their cross terms are orthogonal over the record; None = all.
+
+    The torque of eq. (1) is tau = rnea(q, dq, ddq) + friction * dq.
+    """
+
+    name: str
+    model: pin.Model
+    friction: np.ndarray
+    q_lower: np.ndarray
+    q_upper: np.ndarray
+    dq_max: np.ndarray
+    path_parity: tuple[str, ...] | None = None
+
+    def __post_init__(self):
+        model = self.model
+        if not isinstance(model, pin.Model):
+            raise RobotError(f"robot {self.name!r}: model must be a pinocchio.Model, got {type(model).__name__}")
+        bad = [model.names[j] for j in range(1, model.njoints) if model.joints[j].nq != model.joints[j].nv]
+        if bad or model.nq != model.nv:
+            raise RobotError(
+                f"robot {self.name!r}: joints {bad} have nq != nv (e.g. continuous, spherical or free joints); "
+                "only revolute and prismatic joints are supported"
+            )
+        if model.nv == 0:
+            raise RobotError(f"robot {self.name!r}: the model has no joints")
+        p = model.nv
+        for name in ("friction", "q_lower", "q_upper", "dq_max"):
+            object.__setattr__(self, name, _vector(name, getattr(self, name), p, self.name))
+        if np.any(self.friction < 0):
+            raise RobotError(f"robot {self.name!r}: friction must be >= 0, got {self.friction}")
+        if np.any(self.q_upper <= self.q_lower):
+            raise RobotError(f"robot {self.name!r}: need q_lower < q_upper, got {self.q_lower} and {self.q_upper}")
+        if np.any(self.dq_max <= 0):
+            raise RobotError(f"robot {self.name!r}: dq_max must be > 0, got {self.dq_max}")
+        if self.path_parity is not None:
+            parity = tuple(self.path_parity)
+            if len(parity) != p or any(v not in PARITIES for v in parity):
+                raise RobotError(f"robot {self.name!r}: path_parity must give one of {PARITIES} per joint "
+                                 f"({p}), got {self.path_parity!r}")
+            object.__setattr__(self, "path_parity", parity)
+        if np.any(np.asarray(model.armature) < 0):
+            raise RobotError(f"robot {self.name!r}: model.armature must be >= 0, got {model.armature}")
+
+    @property
+    def n_joints(self) -> int:
+        return self.model.nv
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [self.model.names[j] for j in range(1, self.model.njoints)]
+
+    @property
+    def armature(self) -> np.ndarray:
+        """Reflected rotor inertias [kg m^2 | kg] (a copy of model.armature)."""
+        return np.array(self.model.armature, dtype=float)
+
+    @property
+    def prismatic(self) -> np.ndarray:
+        """(p,) True where the joint is prismatic (units m, N) rather than revolute (rad, N m)."""
+        return prismatic_joints(self.model)
+
+    def _states(self, q, dq, ddq=None):
+        arrays = [np.asarray(a, dtype=float) for a in (q, dq) + (() if ddq is None else (ddq,))]
+        p = self.n_joints
+        for name, a in zip(("q", "dq", "ddq"), arrays):
+            if a.ndim != 2 or a.shape[1] != p or a.shape[0] != arrays[0].shape[0]:
+                raise RobotError(
+                    f"robot {self.name!r}: {name} must have shape (K, {p}) like q {arrays[0].shape}, got {a.shape}"
+                )
+        return arrays
+
+    def true_torque(self, q, dq, ddq) -> np.ndarray:
+        """(K, p) torques of eq. (1): rnea (armature included) + friction * dq [N m | N]."""
+        q, dq, ddq = self._states(np.atleast_2d(q), np.atleast_2d(dq), np.atleast_2d(ddq))
+        data = self.model.createData()
+        tau = np.empty_like(q)
+        for k in range(len(q)):
+            tau[k] = pin.rnea(self.model, data, q[k], dq[k], ddq[k])
+        return tau + self.friction * dq
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """(p, p) joint-space inertia H(q) of eq. (2), armature on the diagonal (crba)."""
+        q = np.asarray(q, dtype=float).reshape(self.n_joints)
+        return np.array(pin.crba(self.model, self.model.createData(), q))
+
+    def forward_dynamics(self, q, dq, tau) -> np.ndarray:
+        """(K, p) accelerations for motor torques tau (friction subtracted), by aba."""
+        q, dq, tau = self._states(np.atleast_2d(q), np.atleast_2d(dq), np.atleast_2d(tau))
+        data = self.model.createData()
+        net = tau - self.friction * dq
+        return np.array([pin.aba(self.model, data, q[k], dq[k], net[k]) for k in range(len(q))])
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, {self.n_joints} joints)"
