@@ -50,11 +50,26 @@ def test_lsq_mode_recovers_the_fls_model_that_generated_the_data(structure_name)
     x, truth = generating_model(layout, probe, seed=3)
     assert truth.fls_names, "the generating model should use at least one FLS"
     measured = JointData(data.t_s, data.q, data.dq, data.ddq, truth.predict(data))
-    problem = GreyBoxFuzzyProblem(layout, measured, np.zeros(layout.structure.n_unknowns), max_column_fraction=1.0)
+    problem = GreyBoxFuzzyProblem(layout, measured, np.zeros(layout.structure.n_unknowns), max_column_fraction=1.0,
+                                  ridge=1e-14, error_estimate="fit")
     fitted = problem.model(x)
     fresh = uniform_data(200, seed=9)
     np.testing.assert_allclose(fitted.predict(fresh), truth.predict(fresh), atol=1e-6 * np.abs(truth.predict(fresh)).max())
     assert problem.evaluate(x, return_as_dictionary=True)["F"][0, 0] < 1e-5
+
+
+def test_leave_one_out_errors_equal_refits_without_each_sample():
+    layout = make_layout()
+    rng = np.random.default_rng(6)
+    data = uniform_data(30, tau=rng.normal(size=(30, 4)))
+    constants = np.zeros(layout.structure.n_unknowns)
+    problem = GreyBoxFuzzyProblem(layout, data, constants, ridge=1e-9, max_column_fraction=1.0)
+    x = rng.uniform(problem.xl, problem.xu, (1, problem.n_var))
+    loo = problem.torques(problem.decode(x), problem.workspace)[0][0]
+    for k in (0, 11, 29):
+        rest = data.subset(np.delete(np.arange(30), k))
+        refit = GreyBoxFuzzyProblem(layout, rest, constants, ridge=1e-9, max_column_fraction=1.0).model(x)
+        np.testing.assert_allclose(loo[k], refit.predict(data.subset([k]))[0], rtol=1e-6, atol=1e-8)
 
 
 def test_christoffel_multipliers_reproduce_pinocchio_coriolis_torques_for_exact_h():

@@ -7,6 +7,7 @@ when the structure derives its velocity terms from H).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -110,13 +111,13 @@ class LeastSquaresFit:
 
     For a fixed premise tau is linear in all consequents and constants (Takagi-Sugeno; NOTES.md).
     An FLS replaces its constant (normalised strengths sum to one, so a separate constant would be
-    collinear with the rule biases). Columns are scaled to unit norm; unused columns are pinned to
-    zero by identity rows and a small ridge keeps collinear rule columns solvable.
+    collinear with the rule biases). Every column of unknown u is scaled by the norm of u's constant
+    column, so the ridge penalises consequents alike: a rule with little support in the training
+    data is shrunk towards zero instead of being blown up. Unused columns are pinned to zero.
     """
 
-    def __init__(self, ridge: float = 1e-10, max_columns: int | None = None):
+    def __init__(self, ridge: float = 1e-8):
         self.ridge = ridge
-        self.max_columns = max_columns
 
     def columns(self, layout: FuzzyGreyBoxLayout, premise: TSKPopulation, fls_on: np.ndarray, ws: Workspace):
         """Design matrices A (N, K p, C) of N models, their column map and the active count per model.
@@ -170,13 +171,18 @@ class LeastSquaresFit:
         n_active = (column_map != -2).sum(axis=1)
         return a, column_map, owner, n_active, use
 
-    def solve(self, a: np.ndarray, b: np.ndarray, active: np.ndarray, n_buckets: int = 4) -> np.ndarray:
-        """Batched min ||A_i c_i - b|| with unused columns (active False) fixed at 0.
+    def solve(self, a: np.ndarray, b: np.ndarray, active: np.ndarray, scale: np.ndarray, block: int,
+              n_buckets: int = 4) -> tuple[np.ndarray, np.ndarray]:
+        """Batched min ||A_i c_i - b||^2 + ridge ||scale * c_i||^2 with unused columns (active False) at 0.
 
+        Returns the coefficients and the leave-one-sample-out residuals (PRESS) of each model: the
+        residual of every block of `block` rows (one sample) when the fit is made without it.
         Active columns are packed to the front and models of similar width solved together.
         """
         n_ind, rows, n_cols = a.shape
         coef = np.zeros((n_ind, n_cols))
+        loo = np.broadcast_to(b, (n_ind, rows)).copy()
+        active = active & (scale > 0)
         n_active = active.sum(axis=1)
         by_width = np.argsort(n_active, kind="stable")
         for bucket in np.array_split(by_width, min(n_buckets, n_ind)):
@@ -186,30 +192,35 @@ class LeastSquaresFit:
             order = np.argsort(~active[bucket], axis=1, kind="stable")[:, :width]
             valid = np.take_along_axis(active[bucket], order, axis=1)
             packed = np.take_along_axis(a[bucket], order[:, None, :], axis=2) * valid[:, None, :]
-            solved = self._solve_packed(packed, b, valid)
-            rows_idx = bucket[:, None]
-            coef[rows_idx, order] = np.where(valid, solved, 0.0)
-        return coef
+            packed_scale = np.where(valid, np.take_along_axis(scale[bucket], order, axis=1), 1.0)
+            solved, loo[bucket] = self._solve_packed(packed, b, valid, packed_scale, block)
+            coef[bucket[:, None], order] = np.where(valid, solved, 0.0)
+        return coef, loo
 
-    def _solve_packed(self, a: np.ndarray, b: np.ndarray, active: np.ndarray) -> np.ndarray:
+    def _solve_packed(self, a, b, active, scale, block):
         n_ind, rows, n_cols = a.shape
-        norms = np.sqrt(np.einsum("nrc,nrc->nc", a, a))
-        active = active & (norms > 0)
-        scale = np.where(active, norms, 1.0)
         pin = np.where(active, np.sqrt(self.ridge), 1.0)
         augmented = np.concatenate([a / scale[:, None, :], pin[:, None, :] * np.eye(n_cols)[None]], axis=1)
         rhs = np.concatenate([np.broadcast_to(b, (n_ind, rows)), np.zeros((n_ind, n_cols))], axis=1)
         q, r = np.linalg.qr(augmented)
         coef = np.linalg.solve(r, np.einsum("nrc,nr->nc", q, rhs)[:, :, None])[:, :, 0]
-        return np.where(active, coef / scale, 0.0)
+        coef = np.where(active, coef / scale, 0.0)
+        residual = (b - np.einsum("nrc,nc->nr", a, coef)).reshape(n_ind, -1, block)
+        q_top = (q[:, :rows] * active[:, None, :]).reshape(n_ind, -1, block, n_cols)
+        hat = np.einsum("nkic,nkjc->nkij", q_top, q_top)  # H = Q_top Q_top', blocks on the diagonal
+        loo = np.linalg.solve(np.eye(block) - hat, residual[..., None])[..., 0]
+        return coef, loo.reshape(n_ind, rows)
 
     def fit(self, layout: FuzzyGreyBoxLayout, premise: TSKPopulation, fls_on: np.ndarray, ws: Workspace):
-        """(constants (N, n), consequents (N n_c, M, n_inputs + 1), tau (N, K, p), n_active (N,))."""
+        """A `FittedModels` of N premises on the workspace's data."""
         n_ind, n_c = fls_on.shape
         a, column_map, owner, n_active, use = self.columns(layout, premise, fls_on, ws)
         active = column_map != -2
-        coef = self.solve(a, ws.tau.reshape(-1), active)
+        unknown_norm = np.sqrt(np.einsum("kpu,kpu->u", ws.w, ws.w))
+        b = ws.tau.reshape(-1)
+        coef, loo = self.solve(a, b, active, np.broadcast_to(unknown_norm[owner], active.shape), ws.tau.shape[1])
         tau = np.einsum("nrc,nc->nr", a * active[:, None, :], coef).reshape((n_ind,) + ws.tau.shape)
+        tau_loo = (b - loo).reshape((n_ind,) + ws.tau.shape)
         constants = np.zeros((n_ind, layout.structure.n_unknowns))
         is_constant_col = column_map == -1
         np.add.at(constants, (np.nonzero(is_constant_col)[0], owner[np.nonzero(is_constant_col)[1]]),
@@ -223,7 +234,16 @@ class LeastSquaresFit:
         consequents[rows, cand, column_map[rows, cols]] = coef[rows, cols]
         consequents /= np.maximum(layout.output_scale, 1e-300)[None, :, None]
         shape = (n_ind * n_c, layout.tsk.n_rules, layout.tsk.n_inputs + 1)
-        return constants, consequents.reshape(shape), tau, n_active, use
+        return FittedModels(constants, consequents.reshape(shape), tau, tau_loo, n_active, use)
+
+
+class FittedModels(NamedTuple):
+    constants: np.ndarray  # (N, n)
+    consequents: np.ndarray  # (N n_c, M, n_inputs + 1)
+    tau: np.ndarray  # (N, K, p) fitted torques
+    tau_loo: np.ndarray  # (N, K, p) leave-one-sample-out predictions
+    n_columns: np.ndarray  # (N,) fitted columns
+    used: np.ndarray  # (N, n_c) candidates whose FLS is used
 
 
 @dataclass(frozen=True, eq=False)

@@ -24,7 +24,8 @@ SCHEMA = {
     "fuzzy": {"candidates": (list, str), "inputs": (list, str), "mfs_per_input": (int, list),
               "spread": list, "consequent_range": float, "fls_switch": bool},
     "encoding": {"type": str, "bits": int},
-    "identification": {"consequents": str, "error": str, "max_column_fraction": float, "ridge": float},
+    "identification": {"consequents": str, "error": str, "max_column_fraction": float, "ridge": float,
+                       "error_estimate": str},
 }
 
 
@@ -78,7 +79,8 @@ class ProblemDefinition:
     consequents: str = "lsq"
     error: str = "relative_rms"
     max_column_fraction: float = 0.5
-    ridge: float = 1e-10
+    ridge: float = 1e-6
+    error_estimate: str = "loo"
     source: str = field(default="<defaults>", compare=False)
 
     @classmethod
@@ -113,7 +115,8 @@ class ProblemDefinition:
             encoding=encoding.get("type", base.encoding), bits=encoding.get("bits", base.bits),
             consequents=ident.get("consequents", base.consequents), error=ident.get("error", base.error),
             max_column_fraction=float(ident.get("max_column_fraction", base.max_column_fraction)),
-            ridge=float(ident.get("ridge", base.ridge)), source=str(path),
+            ridge=float(ident.get("ridge", base.ridge)),
+            error_estimate=ident.get("error_estimate", base.error_estimate), source=str(path),
         )
         definition.validate()
         return definition
@@ -132,7 +135,8 @@ class ProblemDefinition:
             raise ProblemFileError(f"{src}: encoding.bits must be in [1, 32], got {self.bits}")
         for key, value, allowed in (("encoding.type", self.encoding, ("binary", "real")),
                                     ("identification.consequents", self.consequents, ("lsq", "evolve")),
-                                    ("identification.error", self.error, ("relative_rms", "paper"))):
+                                    ("identification.error", self.error, ("relative_rms", "paper")),
+                                    ("identification.error_estimate", self.error_estimate, ("loo", "fit"))):
             if value not in allowed:
                 raise ProblemFileError(f"{src}: {key} must be one of {allowed}, got {value!r}")
 
@@ -173,7 +177,8 @@ class ProblemDefinition:
         problem = GreyBoxFuzzyProblem(
             layout, training, constants.x_, consequents=self.consequents, encoding=self.encoding,
             n_bits=self.bits, fls_switch=self.fls_switch, error_measure=self.error,
-            max_column_fraction=self.max_column_fraction, ridge=self.ridge, label=self.label,
+            max_column_fraction=self.max_column_fraction, ridge=self.ridge,
+            error_estimate=self.error_estimate, label=self.label,
         )
         return BuiltProblem(self, problem, data, training, test, constants, reduction)
 

@@ -17,6 +17,7 @@ CONSEQUENT_MODES = ("lsq", "evolve")
 ENCODINGS = ("binary", "real")
 ERROR_MEASURES = ("relative_rms", "paper")
 OBJECTIVES = ("error", "mfs", "rules")
+ERROR_ESTIMATES = ("loo", "fit")
 
 
 def paper_error(tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
@@ -46,17 +47,22 @@ class GreyBoxFuzzyProblem(Problem):
     in them). encoding = "binary": Gray-coded bits (n_bits per gene); "real": the genes themselves.
     With fls_switch, each candidate has one more gene in [-1, 1] (> 0: use the FLS); without it
     an FLS is only dropped when it has no active rule (the paper).
-    In lsq mode one constraint keeps the number of fitted columns under max_column_fraction of
-    the training equations, so the premise cannot buy a zero training error by over-fitting.
+    In lsq mode the premise could buy a low training error by over-fitting the few reduced
+    samples, so the error is by default measured on leave-one-sample-out predictions
+    (error_estimate = "loo", PRESS: every sample predicted by the fit made without it; "fit" is
+    the plain training error), and one constraint keeps the number of fitted columns under
+    max_column_fraction of the training equations.
     """
 
     def __init__(self, layout: FuzzyGreyBoxLayout, training: JointData, constants, *,
                  consequents: str = "lsq", encoding: str = "real", n_bits: int = 12,
                  fls_switch: bool = True, error_measure: str = "relative_rms",
-                 max_column_fraction: float = 0.5, ridge: float = 1e-10, label: str = "greybox_fuzzy"):
+                 max_column_fraction: float = 0.5, ridge: float = 1e-6, error_estimate: str = "loo",
+                 label: str = "greybox_fuzzy"):
         _choice("consequents", consequents, CONSEQUENT_MODES)
         _choice("encoding", encoding, ENCODINGS)
         _choice("error_measure", error_measure, ERROR_MEASURES)
+        _choice("error_estimate", error_estimate, ERROR_ESTIMATES)
         if not 0 < max_column_fraction <= 1:
             raise ValueError(f"max_column_fraction must be in (0, 1], got {max_column_fraction}")
         constants = np.asarray(constants, dtype=float)
@@ -64,7 +70,7 @@ class GreyBoxFuzzyProblem(Problem):
             raise ValueError(f"constants must have shape ({layout.structure.n_unknowns},), got {constants.shape}")
         self.layout, self.training, self.constants = layout, training, constants
         self.consequents, self.encoding, self.fls_switch = consequents, encoding, fls_switch
-        self.error_measure, self.label = error_measure, label
+        self.error_measure, self.error_estimate, self.label = error_measure, error_estimate, label
         self.workspace = Workspace.of(layout, training)
         self.fit = LeastSquaresFit(ridge=ridge)
         self.max_columns = int(max_column_fraction * training.n_samples * training.n_joints)
@@ -120,8 +126,9 @@ class GreyBoxFuzzyProblem(Problem):
                                      decoded.fls, decoded.fls_on, ws)
             used = decoded.fls_on & ~decoded.fls.is_constant.reshape(decoded.fls_on.shape)
             return tau, used, None, None
-        constants, consequents, tau, n_active, used = self.fit.fit(self.layout, decoded.fls, decoded.fls_on, ws)
-        return tau, used, n_active, (constants, consequents)
+        fitted = self.fit.fit(self.layout, decoded.fls, decoded.fls_on, ws)
+        tau = fitted.tau_loo if self.error_estimate == "loo" else fitted.tau
+        return tau, fitted.used, fitted.n_columns, (fitted.constants, fitted.consequents)
 
     def error(self, tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
         if self.error_measure == "paper":
