@@ -12,7 +12,7 @@ from typing import NamedTuple
 import numpy as np
 
 from gfid_moo.data.joint_data import DataError, JointData
-from gfid_moo.fuzzy import TSKLayout, TSKPopulation, consequent_basis, evaluate
+from gfid_moo.fuzzy import TSKLayout, TSKPopulation, evaluate, normalised_strengths
 from gfid_moo.greybox.regressor import gradient_multipliers, multipliers
 from gfid_moo.greybox.structure import GreyBoxStructure
 
@@ -119,82 +119,97 @@ class LeastSquaresFit:
     def __init__(self, ridge: float = 1e-8):
         self.ridge = ridge
 
-    def columns(self, layout: FuzzyGreyBoxLayout, premise: TSKPopulation, fls_on: np.ndarray, ws: Workspace):
-        """Design matrices A (N, K p, C) of N models, their column map and the active count per model.
+    def columns(self, layout: FuzzyGreyBoxLayout, premise: TSKPopulation, fls_on: np.ndarray, ws: Workspace,
+                max_columns: int | None = None) -> "DesignMatrices":
+        """The packed design matrices of N models (see `DesignMatrices`).
 
-        column_map: -1 a constant's column, -2 unused, r >= 0 consequent column r of an FLS.
+        Models with more than max_columns active columns are counted but built as constants-only
+        models (they are infeasible; their count stays in n_columns).
         """
         structure = layout.structure
         n_ind, n_c = fls_on.shape
         k, p = ws.tau.shape
         active_rule = premise.rule_active.reshape(n_ind, n_c, -1)
+        relevant = premise.input_relevant.reshape(n_ind, n_c, -1)
         use = fls_on & active_rule.any(axis=2)
+        fls_width = active_rule.sum(axis=2) * (1 + relevant.sum(axis=2)) * use
+        n_columns = structure.n_unknowns - use.sum(axis=1) + fls_width.sum(axis=1)
+        if max_columns is not None:
+            use = use & (n_columns <= max_columns)[:, None]
+            fls_width = fls_width * use
         candidate_of = {u: c for c, u in enumerate(layout.candidates)}
-        n_rule_cols = layout.tsk.n_consequent_genes
-        blocks, maps = [], []
+        width = np.ones((n_ind, structure.n_unknowns), int)
+        for u, c in candidate_of.items():
+            width[:, u] = np.where(use[:, c], fls_width[:, c], 1)
+        offset = np.cumsum(width, axis=1) - width
+        n_built = width.sum(axis=1)
+        a = np.zeros((n_ind, k, p, int(n_built.max())))
+        owner = np.full(a.shape[::3], -1)
+        index = np.full(a.shape[::3], -2)
+        everyone = np.arange(n_ind)
         for u in range(structure.n_unknowns):
-            constant = np.broadcast_to(ws.w[None, :, :, u, None], (n_ind, k, p, 1))
             c = candidate_of.get(u)
+            constant = everyone if c is None else np.flatnonzero(~use[:, c])
+            a[constant, :, :, offset[constant, u]] = ws.w[None, :, :, u]
+            owner[constant, offset[constant, u]], index[constant, offset[constant, u]] = u, -1
             if c is None:
-                blocks.append(constant)
-                maps.append(np.full((n_ind, 1), -1))
                 continue
             who = np.flatnonzero(use[:, c])
-            sub = premise[who * n_c + c]
-            with_bias = np.concatenate([np.ones((len(who), 1), bool), sub.input_relevant], axis=1)
-            col_active = (sub.rule_active[:, :, None] & with_bias[:, None, :]).reshape(len(who), n_rule_cols)
-            width = int(col_active.sum(axis=1).max(initial=0))
-            order = np.argsort(~col_active, axis=1, kind="stable")[:, :width]
-            valid = np.take_along_axis(col_active, order, axis=1)
-            column_map = np.full((n_ind, 1 + width), -2)
-            column_map[:, 0] = np.where(use[:, c], -2, -1)
-            constant = constant * ~use[:, c, None, None, None]
-            if width == 0:
-                blocks.append(constant)
-                maps.append(column_map)
-                continue
-            gradient = ws.v is not None and structure.unknowns[u].kind == "inertia"
-            basis = consequent_basis(sub, ws.x, gradient=gradient)
-            phi = np.take_along_axis(basis.phi, order[:, None, :], axis=2) * valid[:, None, :]
-            cols = phi[:, :, None, :] * ws.w[None, :, :, u, None]  # (n_used, K, p, width)
-            if gradient:
-                dphi = np.take_along_axis(basis.dphi_dx, order[:, None, :, None], axis=2) * valid[:, None, :, None]
-                cols = cols + _gradient_term(layout, ws, u, dphi).transpose(0, 1, 3, 2)
-            fls_cols = np.zeros((n_ind, k, p, width))
-            fls_cols[who] = cols
-            column_map[who, 1:] = np.where(valid, order, -2)
-            blocks.append(np.concatenate([constant, fls_cols], axis=3))
-            maps.append(column_map)
-        a = np.concatenate(blocks, axis=3).reshape(n_ind, k * p, -1)
-        column_map = np.concatenate(maps, axis=1)
-        owner = np.concatenate([np.full(m.shape[1], u) for u, m in enumerate(maps)])
-        n_active = (column_map != -2).sum(axis=1)
-        return a, column_map, owner, n_active, use
+            cols, col_index = self._fls_columns(layout, premise[who * n_c + c], ws, u)
+            valid = col_index >= 0
+            rank = np.cumsum(valid, axis=1) - 1
+            local, r = np.nonzero(valid)
+            target = offset[who[local], u] + rank[local, r]
+            a[who[local], :, :, target] = cols[local, :, :, r]
+            owner[who[local], target], index[who[local], target] = u, col_index[local, r]
+        return DesignMatrices(a.reshape(n_ind, k * p, -1), owner, index, n_built, n_columns, use)
 
-    def solve(self, a: np.ndarray, b: np.ndarray, active: np.ndarray, scale: np.ndarray, block: int,
-              n_buckets: int = 4) -> tuple[np.ndarray, np.ndarray]:
-        """Batched min ||A_i c_i - b||^2 + ridge ||scale * c_i||^2 with unused columns (active False) at 0.
+    @staticmethod
+    def _fls_columns(layout: FuzzyGreyBoxLayout, fls: TSKPopulation, ws: Workspace, u: int):
+        """Columns (n_fls, K, p, R) of the active rules of FLSs standing for unknown u, packed, and
+        their consequent index (n_fls, R) (-2 for padding). tau_u = sum_r c_r (phi_r W_u + grad phi_r . V_u)."""
+        n_fls, n_in = len(fls), layout.tsk.n_inputs
+        k, p = ws.tau.shape
+        n_rules = int(fls.rule_active.sum(axis=1).max(initial=0))
+        if n_rules == 0:
+            return np.zeros((n_fls, k, p, 0)), np.zeros((n_fls, 0), int)
+        rule = np.argsort(~fls.rule_active, axis=1, kind="stable")[:, :n_rules]
+        rule_valid = np.take_along_axis(fls.rule_active, rule, axis=1)
+        gradient = ws.v is not None and layout.structure.unknowns[u].kind == "inertia"
+        strengths = normalised_strengths(fls, ws.x, gradient=gradient)
+        wbar = np.take_along_axis(strengths.wbar, rule[:, None, :], axis=2) * rule_valid[:, None, :]
+        relevant = fls.input_relevant
+        x_ext = np.concatenate([np.ones((n_fls, k, 1)), ws.x[None] * relevant[:, None, :]], axis=2)
+        cols = (wbar[:, :, None, :, None] * x_ext[:, :, None, None, :]) * ws.w[None, :, :, u, None, None]
+        if gradient:
+            v_u = ws.v[:, :, u, :][:, :, list(layout.input_joints)] * layout.dx_dq  # dD/dx -> tau, (K, p, n)
+            dwbar = np.take_along_axis(strengths.dwbar_dx, rule[:, None, :, None], axis=2)
+            along_v = np.einsum("nkrm,kpm->nkpr", dwbar * rule_valid[:, None, :, None], v_u)
+            cols += along_v[..., None] * x_ext[:, :, None, None, :]
+            cols[..., 1:] += wbar[:, :, None, :, None] * (v_u[None, :, :, None, :] * relevant[:, None, None, None, :])
+        valid = rule_valid[:, :, None] & np.concatenate([np.ones((n_fls, 1), bool), relevant], axis=1)[:, None, :]
+        index = np.where(valid, rule[:, :, None] * (n_in + 1) + np.arange(n_in + 1), -2)
+        return cols.reshape(n_fls, k, p, -1), index.reshape(n_fls, -1)
+
+    def solve(self, a: np.ndarray, b: np.ndarray, n_built: np.ndarray, scale: np.ndarray, block: int,
+              n_buckets: int = 10) -> tuple[np.ndarray, np.ndarray]:
+        """Batched min ||A_i c_i - b||^2 + ridge ||scale * c_i||^2 over the first n_built[i] columns.
 
         Returns the coefficients and the leave-one-sample-out residuals (PRESS) of each model: the
         residual of every block of `block` rows (one sample) when the fit is made without it.
-        Active columns are packed to the front and models of similar width solved together.
+        Models of similar width are solved together.
         """
         n_ind, rows, n_cols = a.shape
         coef = np.zeros((n_ind, n_cols))
         loo = np.broadcast_to(b, (n_ind, rows)).copy()
-        active = active & (scale > 0)
-        n_active = active.sum(axis=1)
-        by_width = np.argsort(n_active, kind="stable")
-        for bucket in np.array_split(by_width, min(n_buckets, n_ind)):
-            width = int(n_active[bucket].max(initial=0))
+        for bucket in np.array_split(np.argsort(n_built, kind="stable"), min(n_buckets, n_ind)):
+            width = int(n_built[bucket].max(initial=0))
             if width == 0:
                 continue
-            order = np.argsort(~active[bucket], axis=1, kind="stable")[:, :width]
-            valid = np.take_along_axis(active[bucket], order, axis=1)
-            packed = np.take_along_axis(a[bucket], order[:, None, :], axis=2) * valid[:, None, :]
-            packed_scale = np.where(valid, np.take_along_axis(scale[bucket], order, axis=1), 1.0)
-            solved, loo[bucket] = self._solve_packed(packed, b, valid, packed_scale, block)
-            coef[bucket[:, None], order] = np.where(valid, solved, 0.0)
+            valid = np.arange(width)[None, :] < n_built[bucket, None]
+            solved, loo[bucket] = self._solve_packed(a[bucket, :, :width], b, valid,
+                                                     np.where(valid, scale[bucket, :width], 1.0), block)
+            coef[bucket, :width] = solved
         return coef, loo
 
     def _solve_packed(self, a, b, active, scale, block):
@@ -211,30 +226,40 @@ class LeastSquaresFit:
         loo = np.linalg.solve(np.eye(block) - hat, residual[..., None])[..., 0]
         return coef, loo.reshape(n_ind, rows)
 
-    def fit(self, layout: FuzzyGreyBoxLayout, premise: TSKPopulation, fls_on: np.ndarray, ws: Workspace):
-        """A `FittedModels` of N premises on the workspace's data."""
+    def fit(self, layout: FuzzyGreyBoxLayout, premise: TSKPopulation, fls_on: np.ndarray, ws: Workspace,
+            max_columns: int | None = None) -> "FittedModels":
+        """Consequents and constants of N premises on the workspace's data (models over max_columns:
+        constants only)."""
         n_ind, n_c = fls_on.shape
-        a, column_map, owner, n_active, use = self.columns(layout, premise, fls_on, ws)
-        active = column_map != -2
+        design = self.columns(layout, premise, fls_on, ws, max_columns)
         unknown_norm = np.sqrt(np.einsum("kpu,kpu->u", ws.w, ws.w))
+        scale = np.where(design.owner >= 0, unknown_norm[np.maximum(design.owner, 0)], 1.0)
         b = ws.tau.reshape(-1)
-        coef, loo = self.solve(a, b, active, np.broadcast_to(unknown_norm[owner], active.shape), ws.tau.shape[1])
-        tau = np.einsum("nrc,nc->nr", a * active[:, None, :], coef).reshape((n_ind,) + ws.tau.shape)
-        tau_loo = (b - loo).reshape((n_ind,) + ws.tau.shape)
+        coef, loo = self.solve(design.a, b, design.n_built, scale, ws.tau.shape[1])
+        tau = np.einsum("nrc,nc->nr", design.a, coef).reshape((n_ind,) + ws.tau.shape)
         constants = np.zeros((n_ind, layout.structure.n_unknowns))
-        is_constant_col = column_map == -1
-        np.add.at(constants, (np.nonzero(is_constant_col)[0], owner[np.nonzero(is_constant_col)[1]]),
-                  coef[is_constant_col])
-        n_rule_cols = layout.tsk.n_consequent_genes
-        consequents = np.zeros((n_ind, n_c, n_rule_cols))
-        candidate_of = {u: c for c, u in enumerate(layout.candidates)}
-        rule_col = column_map >= 0
-        rows, cols = np.nonzero(rule_col)
-        cand = np.array([candidate_of[u] for u in owner[cols]], dtype=int)
-        consequents[rows, cand, column_map[rows, cols]] = coef[rows, cols]
+        rows, cols = np.nonzero(design.index == -1)
+        constants[rows, design.owner[rows, cols]] = coef[rows, cols]
+        candidate = np.full(layout.structure.n_unknowns, -1)
+        candidate[list(layout.candidates)] = np.arange(n_c)
+        consequents = np.zeros((n_ind, n_c, layout.tsk.n_consequent_genes))
+        rows, cols = np.nonzero(design.index >= 0)
+        consequents[rows, candidate[design.owner[rows, cols]], design.index[rows, cols]] = coef[rows, cols]
         consequents /= np.maximum(layout.output_scale, 1e-300)[None, :, None]
         shape = (n_ind * n_c, layout.tsk.n_rules, layout.tsk.n_inputs + 1)
-        return FittedModels(constants, consequents.reshape(shape), tau, tau_loo, n_active, use)
+        return FittedModels(constants, consequents.reshape(shape), tau, (b - loo).reshape(tau.shape),
+                            design.n_columns, design.use)
+
+
+class DesignMatrices(NamedTuple):
+    """Per model the columns of one least-squares solve, packed to the front."""
+
+    a: np.ndarray  # (N, K p, C)
+    owner: np.ndarray  # (N, C) the unknown of each column, -1 for padding
+    index: np.ndarray  # (N, C) -1 the unknown's constant, r >= 0 consequent r = l (n + 1) + j, -2 padding
+    n_built: np.ndarray  # (N,) columns in use
+    n_columns: np.ndarray  # (N,) columns the model asks for (> n_built when over max_columns)
+    use: np.ndarray  # (N, n_c) candidates whose FLS is fitted
 
 
 class FittedModels(NamedTuple):

@@ -216,13 +216,13 @@ class ProblemDefinition:
                                   self._output_scale(structure, data, constants, candidates))
 
     def _output_scale(self, structure, data, constants, candidates) -> np.ndarray:
-        """Evolved consequents span consequent_range x max(|constant|, 5% of the torque it could explain)."""
+        """Evolved consequents span consequent_range x max(|constant|, the value that explains its joint's RMS torque)."""
         blocks = regressor_blocks(structure, data)
         scale = []
         for u in candidates:
             row = structure.unknowns[u].equation
             torque_share = np.sqrt(np.mean(data.tau[:, row] ** 2) / max(np.mean(blocks[:, row, u] ** 2), 1e-300))
-            scale.append(self.consequent_range * max(abs(constants.x_[u]), 0.05 * torque_share))
+            scale.append(self.consequent_range * max(abs(constants.x_[u]), torque_share))
         return np.array(scale)
 
 

@@ -126,7 +126,7 @@ class GreyBoxFuzzyProblem(Problem):
                                      decoded.fls, decoded.fls_on, ws)
             used = decoded.fls_on & ~decoded.fls.is_constant.reshape(decoded.fls_on.shape)
             return tau, used, None, None
-        fitted = self.fit.fit(self.layout, decoded.fls, decoded.fls_on, ws)
+        fitted = self.fit.fit(self.layout, decoded.fls, decoded.fls_on, ws, self.max_columns)
         tau = fitted.tau_loo if self.error_estimate == "loo" else fitted.tau
         return tau, fitted.used, fitted.n_columns, (fitted.constants, fitted.consequents)
 
