@@ -56,8 +56,9 @@ def table_1(data, structures) -> pd.DataFrame:
         model = fit_constants(load_structure(name, data.n_joints), data)
         columns[name] = pd.Series(model.x_, index=model.structure.names)
         conds[name] = model.cond_unscaled_
-    frame = pd.DataFrame(columns)
-    frame.insert(0, "paper", pd.Series(PAPER_TABLE_1))
+    order = list(dict.fromkeys(name for series in columns.values() for name in series.index))
+    frame = pd.DataFrame(columns).reindex(order)
+    frame.insert(0, "paper", pd.Series(PAPER_TABLE_1).reindex(order))
     frame["ratio_to_paper"] = frame[structures[0]] / frame["paper"]
     frame.index.name = "unknown"
     frame.loc["cond (eq. 8, raw columns)"] = [np.nan] + [conds[s] for s in structures] + [np.nan]
