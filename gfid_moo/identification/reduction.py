@@ -1,0 +1,625 @@
+"""Training-data reduction by greedy block selection (section 4 Steps 1-4, stopping rule of section 6).
+
+The regressor is given in block form, ``blocks[l]`` = A_l of eq. (6), shape (K, p, n): K samples, p rows
+(one per joint), n unknowns. The reduction picks a small set M of blocks whose stacked matrix minA is well
+conditioned. The paper's weak spots are resolved as NOTES.md says:
+
+* Columns are divided by their RMS over all K*p rows first (``scale_columns=True``): the condition number of
+  the unscaled matrix is dominated by its largest column. ``cond_unscaled_`` reports the unscaled one too.
+* cond is sigma_1 / sigma_r over the numerically nonzero singular values (sigma > RANK_RTOL * sigma_1), i.e.
+  eq. (8) with the pseudo-inverse norm. Blocks are ranked by (rank descending, cond ascending): while minA is
+  rank deficient a block raising its rank beats one that does not, and Step 2 sorts the single blocks by the
+  same key, so Step 3 starts from a block of full row rank (a sample at rest has cond 1 but rank 1).
+* Step 4 stops when cond < sn AND both extreme singular values of minA / sqrt(number of blocks), which do not
+  grow with the number of rows, changed relatively by no more than ``tol`` in the last iteration; or at
+  ``max_blocks``.
+* Ties (relative difference <= TIE_RTOL) go to the block earliest in the Step-2 order, then the lowest index.
+
+The criterion is computed from the Gram matrix, kappa = lambda_max / lambda_r of G + A_j^T A_j with
+G = minA^T minA (kappa = cond^2); the reported ``cond_`` comes from an SVD of the stacked selection.
+``method="exact"`` evaluates kappa for every candidate at every step. ``method="fast"`` evaluates it, with
+the same code and so to the same bits, only for candidates that rigorous lower bounds on kappa cannot
+exclude, and therefore selects the same blocks (see `_Scan`).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+RANK_RTOL = 1e-6
+"""A singular value below RANK_RTOL * sigma_1 counts as zero (Gram eigenvalue below RANK_RTOL**2 * lambda_1)."""
+TIE_RTOL = 1e-12
+"""Criterion values within this relative distance are ties, resolved by the Step-2 order."""
+
+_LAM_RTOL = RANK_RTOL**2
+_EPS = np.finfo(float).eps
+_EXACT_CHUNK = 2048
+_STAGE2_ITERATIONS = 2
+_STAGE2_CHUNK = 1024
+_STAGE1_WIDTH = 3                   # stage-1 Ritz pairs among the 3 lowest / highest eigenvectors
+
+HISTORY_DTYPE = np.dtype(
+    [("n_blocks", np.int64), ("cond", float), ("sigma_max", float), ("sigma_min", float), ("rank", np.int64)]
+)
+
+
+@dataclass(frozen=True, eq=False)
+class ReductionResult:
+    """Outcome of :func:`reduce_training_set`.
+
+    selected_      indices into the K blocks, in the order they were added (Step 3 first).
+    cond_          sigma_1 / sigma_n of the stacked selection with scaled columns (from its SVD).
+    cond_unscaled_ the same for the unscaled columns.
+    column_scale_  (n,) divisor of each column (RMS over all rows; ones if scale_columns=False).
+    history_       structured array, one row per iteration: n_blocks, cond (sigma_1 / sigma_r over nonzero
+                   singular values), sigma_max, sigma_min (smallest nonzero) of minA / sqrt(n_blocks), rank.
+    stop_reason_   "converged" (cond < sn and singular values settled), "max_blocks" or "exhausted".
+    seconds_       wall time of the call [s].
+    """
+
+    selected_: np.ndarray
+    cond_: float
+    cond_unscaled_: float
+    column_scale_: np.ndarray
+    history_: np.ndarray
+    stop_reason_: str
+    seconds_: float
+    method_: str
+    n_exact_evaluations_: int
+
+    @property
+    def n_blocks_(self) -> int:
+        return len(self.selected_)
+
+    def __repr__(self) -> str:
+        return (
+            f"ReductionResult(n_blocks={self.n_blocks_}, cond={self.cond_:.4g}, "
+            f"cond_unscaled={self.cond_unscaled_:.4g}, stop_reason={self.stop_reason_!r}, "
+            f"method={self.method_!r}, seconds={self.seconds_:.3g})"
+        )
+
+
+# ----------------------------------------------------------------------------------------------- validation
+
+def check_blocks(blocks, column_names: Sequence[str] | None = None, name: str = "blocks") -> np.ndarray:
+    """Return `blocks` as a float64 (K, p, n) array; raise ValueError naming what is wrong.
+
+    Checks: 3-D, real numeric, finite, K*p >= n, no column identically zero, full column rank of the
+    stacked (column-scaled) matrix. Offending columns are named by index and, if given, `column_names`.
+    """
+    arr = np.asarray(blocks)
+    if arr.ndim != 3:
+        raise ValueError(f"{name} must be a 3-D array (K samples, p joints, n unknowns), got shape {arr.shape}")
+    if arr.dtype.kind not in "fiu":
+        raise ValueError(f"{name} must hold real numbers, got dtype {arr.dtype}")
+    arr = np.asarray(arr, dtype=np.float64)
+    k, p, n = arr.shape
+    if k == 0 or p == 0 or n == 0:
+        raise ValueError(f"{name} must not be empty, got shape {arr.shape}")
+    if column_names is not None and len(column_names) != n:
+        raise ValueError(f"column_names must name the {n} columns of {name}, got {len(column_names)} names")
+    if k * p < n:
+        raise ValueError(f"{name} has K*p = {k}*{p} = {k * p} rows, fewer than its n = {n} columns")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        l, i, j = (int(v) for v in np.argwhere(bad)[0])
+        raise ValueError(f"{name} must be finite, found {arr[l, i, j]} at [{l}, {i}, {j}]")
+
+    def label(cols):
+        cols = [int(c) for c in cols]
+        if column_names is None:
+            return f"column(s) {cols}"
+        return f"column(s) {cols} ({', '.join(repr(str(column_names[c])) for c in cols)})"
+
+    scale = column_rms(arr)
+    zero = np.flatnonzero(scale == 0.0)
+    if zero.size:
+        raise ValueError(f"{name}: {label(zero)} identically zero; the unknowns cannot be identified")
+    flat = arr.reshape(k * p, n) / scale
+    gram = flat.T @ flat
+    lam, vec = np.linalg.eigh(gram)
+    null = lam <= _LAM_RTOL * lam[-1]
+    if null.any():
+        weights = np.abs(vec[:, null]).max(axis=1)
+        cols = np.flatnonzero(weights > 0.05)
+        raise ValueError(
+            f"{name}: the full regressor is rank deficient (rank {n - int(null.sum())} of {n}); "
+            f"{label(cols)} are linearly dependent (collinear)"
+        )
+    return arr
+
+
+def _check_settings(k, sn, tol, max_blocks, method, scale_columns):
+    if not isinstance(scale_columns, (bool, np.bool_)):
+        raise ValueError(f"scale_columns must be True or False, got {scale_columns!r}")
+    if not (isinstance(sn, (int, float, np.integer, np.floating)) and np.isfinite(sn) and sn > 1):
+        raise ValueError(f"sn must be a finite number > 1 (a condition number bound), got {sn!r}")
+    if not (isinstance(tol, (int, float, np.integer, np.floating)) and not np.isnan(tol) and tol >= 0):
+        raise ValueError(f"tol must be a number >= 0 (relative change of singular values), got {tol!r}")
+    if method not in ("fast", "exact"):
+        raise ValueError(f"method must be 'fast' or 'exact', got {method!r}")
+    if max_blocks is None:
+        return k
+    if not isinstance(max_blocks, (int, np.integer)) or isinstance(max_blocks, bool) or not 1 <= max_blocks <= k:
+        raise ValueError(f"max_blocks must be None or an integer in [1, K={k}], got {max_blocks!r}")
+    return int(max_blocks)
+
+
+# ----------------------------------------------------------------------------------------- small helpers
+
+def column_rms(blocks: np.ndarray) -> np.ndarray:
+    """RMS of every column over all K*p rows, shape (n,)."""
+    return np.sqrt(np.mean(np.square(blocks), axis=(0, 1)))
+
+
+def _rank_and_kappa(lam: np.ndarray):
+    """Eigenvalues (m, n) ascending of Gram matrices -> numerical rank and lambda_max / lambda_r."""
+    top = lam[:, -1]
+    rank = np.count_nonzero(lam > _LAM_RTOL * top[:, None], axis=1)
+    low = np.take_along_axis(lam, np.minimum(lam.shape[1] - rank, lam.shape[1] - 1)[:, None], axis=1)[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kappa = np.where(rank > 0, top / low, np.inf)
+    return rank, kappa
+
+
+def block_conditions(blocks: np.ndarray):
+    """Step 1: cond (eq. (8), nonzero singular values) and rank of every single block, shapes (K,)."""
+    k, p, n = blocks.shape
+    small = blocks @ blocks.transpose(0, 2, 1) if p <= n else blocks.transpose(0, 2, 1) @ blocks
+    rank, kappa = _rank_and_kappa(np.linalg.eigvalsh(small))
+    return np.sqrt(kappa), rank
+
+
+def step2_order(cond: np.ndarray, rank: np.ndarray) -> np.ndarray:
+    """Step 2: block indices sorted by rank descending, then cond ascending, then index."""
+    return np.lexsort((np.arange(len(cond)), cond, -rank))
+
+
+def _add_grams(gram: np.ndarray, blocks: np.ndarray) -> np.ndarray:
+    """gram + A^T A for every block A in `blocks` (m, p, n) -> (m, n, n).
+
+    Elementwise, row by row, so a candidate's matrix is bit for bit the same whatever batch it is in:
+    the exact and the fast method see identical numbers.
+    """
+    out = np.repeat(gram[None], blocks.shape[0], axis=0)
+    for i in range(blocks.shape[1]):
+        row = blocks[:, i, :]
+        out += row[:, :, None] * row[:, None, :]
+    return out
+
+
+def _evaluate(gram, blocks_s, idx):
+    """Step 4 criterion of the candidates `idx`: rank and kappa of gram + A_j^T A_j (eigvalsh)."""
+    ranks, kappas = [], []
+    for start in range(0, len(idx), _EXACT_CHUNK):
+        part = idx[start:start + _EXACT_CHUNK]
+        r, c = _rank_and_kappa(np.linalg.eigvalsh(_add_grams(gram, blocks_s[part])))
+        ranks.append(r)
+        kappas.append(c)
+    if not ranks:
+        return np.zeros(0, np.int64), np.zeros(0)
+    return np.concatenate(ranks), np.concatenate(kappas)
+
+
+def _pick(idx, rank, kappa, position):
+    """Best candidate: highest rank, then lowest kappa (ties within TIE_RTOL), then earliest in Step 2."""
+    top = rank.max()
+    ok = rank == top
+    kmin = kappa[ok].min()
+    tied = ok & (kappa <= kmin * (1 + TIE_RTOL))
+    cands = idx[tied]
+    return int(cands[np.argmin(position[cands])])
+
+
+def _ratio(lb, ub):
+    """Lower bound lb / ub on kappa; 0 (excludes nothing) where rounding left ub <= 0."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(ub > 0, lb / np.where(ub > 0, ub, 1.0), 0.0)
+
+
+def _ascending(bound, idx, prefix=8192):
+    """The `prefix` entries of idx with the smallest bound, sorted by it (all of idx if fewer)."""
+    if idx.size > prefix:
+        idx = idx[np.argpartition(bound[idx], prefix - 1)[:prefix]]
+    return idx[np.argsort(bound[idx])]
+
+
+def _margin(kappa_best: float, n: int) -> float:
+    """Relative slack covering rounding in bounds and exact values (errors grow like n eps kappa)."""
+    return 1e-9 + 1e3 * n * _EPS * kappa_best
+
+
+# ------------------------------------------------------------------ Step 4, branch and bound (fast)
+
+def _pair_root(a, b, c):
+    h = a - c
+    h *= 0.5
+    h *= h
+    h += b * b
+    return np.sqrt(h, out=h)
+
+
+def _pair_min(a, b, c):
+    """Smaller eigenvalue of [[a, b], [b, c]]."""
+    s = a + c
+    s *= 0.5
+    s -= _pair_root(a, b, c)
+    return s
+
+
+def _pair_max(a, b, c):
+    s = a + c
+    s *= 0.5
+    s += _pair_root(a, b, c)
+    return s
+
+
+def _pair_vector(a, b, c, ev):
+    """Unit eigenvector (y1, y2) of [[a, b], [b, c]] for its eigenvalue `ev` (any unit vector if degenerate)."""
+    u1, u2 = b, ev - a
+    w1, w2 = ev - c, b
+    use_u = u1 * u1 + u2 * u2 >= w1 * w1 + w2 * w2
+    y1 = np.where(use_u, u1, w1)
+    y2 = np.where(use_u, u2, w2)
+    norm = np.sqrt(y1 * y1 + y2 * y2)
+    ok = norm > 0
+    safe = np.where(ok, norm, 1.0)
+    return np.where(ok, y1 / safe, 1.0), np.where(ok, y2 / safe, 0.0)
+
+
+def _davidson_step(lam, w, x, bx, theta, low, fixed):
+    """One Davidson step for diag(lam) + B^T B (w = B^T, (n, p, m)): Ritz pair on span{x, t}, with
+    t = (theta - lam)^-1 (residual) orthogonalised to x; coordinates in `fixed` are left out of t.
+    x has unit columns, bx = B x and theta = R(x); returns the new (theta, x, bx) with theta no worse."""
+    g = np.einsum("kpm,pm->km", w, bx)                     # B^T B x
+    gx = lam[:, None] * x + g                              # G' x
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t = (gx - theta * x) / (theta - lam[:, None])
+    for s in fixed:
+        t[s] = 0.0
+    t[~np.isfinite(t)] = 0.0
+    t -= np.einsum("km,km->m", x, t) * x
+    norm = np.sqrt(np.einsum("km,km->m", t, t))
+    ok = norm > 1e-12
+    t *= np.where(ok, 1.0 / np.where(ok, norm, 1.0), 0.0)
+    bt = np.einsum("kpm,km->pm", w, t)
+    h12 = np.einsum("km,km->m", gx, t)
+    h22 = np.einsum("k,km,km->m", lam, t, t) + np.einsum("pm,pm->m", bt, bt)
+    mu = (_pair_min if low else _pair_max)(theta, h12, h22)
+    better = (mu < theta) if low else (mu > theta)
+    better &= ok
+    c1, c2 = _pair_vector(theta, h12, h22, mu)
+    x = np.where(better, c1 * x + c2 * t, x)
+    bx = np.where(better, c1 * bx + c2 * bt, bx)
+    return np.where(better, mu, theta), x, bx
+
+
+class _Scan:
+    """Step 4 by branch and bound; selects exactly what `_ExactScan` selects.
+
+    In the eigenbasis of G = V diag(lam) V^T a candidate's Gram matrix is diag(lam) + B^T B, B = A_j V. For
+    any trial vector x the Rayleigh quotient R(x) lies in [lambda'_min, lambda'_max], so
+    kappa' >= R(x_top) / R(x_low): a lower bound whatever x is, tight when x is close to an extreme
+    eigenvector. Stage 1 (all candidates): x = Ritz vectors on pairs of the 3 lowest / 3 highest
+    eigenvectors of G. Stage 2 (candidates stage 1 does not exclude, in order of their bound): single
+    eigenvectors and pairs, each with one first-order correction x_k = (B^T B x)_k / (theta - lam_k) off its
+    support. Stage 3: the exact kappa, in order of the bounds, until the next bound exceeds the best value
+    found times (1 + TIE_RTOL) plus a rounding margin; the 8 candidates with the lowest stage-1 bounds seed
+    the best value. While G is rank deficient the bound uses Cauchy interlacing on the null space of G.
+    """
+
+    def __init__(self, blocks_s, position):
+        self.blocks_s = blocks_s                                     # (K, p, n)
+        k, p, n = blocks_s.shape
+        self.xf = np.ascontiguousarray(blocks_s.transpose(2, 1, 0)).reshape(n, p * k)  # (n, p*K)
+        self.position = position
+        self.n_exact = 0
+        lo = [c for c in ((0, 1), (1, 2), (2, 3), (0, 2), (0,)) if max(c) < n]
+        self.starts = [s for c in lo for s in ((c, True), (tuple(n - 1 - i for i in c), False))]
+
+    def _stage1(self, lam, vec):
+        """Bounds for all candidates: Ritz values on pairs of the q lowest and the q highest eigenvectors."""
+        n = lam.size
+        k, p = self.blocks_s.shape[:2]
+        q = min(_STAGE1_WIDTH, n)
+        cols = list(range(q)) + list(range(n - q, n))
+        w = (np.ascontiguousarray(vec[:, cols].T) @ self.xf).reshape(2 * q, p, k)
+        d = np.einsum("apj,apj->aj", w, w)
+        d += lam[cols, None]
+        ub = d[:q].min(axis=0)
+        lb = d[q:].max(axis=0)
+        for a in range(q):
+            for b in range(a + 1, q):
+                off = np.einsum("pj,pj->j", w[a], w[b])
+                np.minimum(ub, _pair_min(d[a], off, d[b]), out=ub)
+                off = np.einsum("pj,pj->j", w[q + a], w[q + b])
+                np.maximum(lb, _pair_max(d[q + a], off, d[q + b]), out=lb)
+        return lb, ub
+
+    def _stage2(self, lam, vec, idx, lb, ub, lim):
+        """Candidates of `idx` whose bound stays <= lim, with that bound; starts are tried in turn and a
+        candidate is dropped as soon as its bound exceeds lim (bounds only tighten)."""
+        n = lam.size
+        p = self.blocks_s.shape[1]
+        m = len(idx)
+        sub = self.blocks_s[idx].reshape(m * p, n)
+        w = np.ascontiguousarray((vec.T @ sub.T).reshape(n, m, p).transpose(0, 2, 1))   # (n, p, m) = B^T
+        d = np.einsum("kpm,kpm->km", w, w)
+        d += lam[:, None]
+        lb, ub = lb.copy(), ub.copy()
+        for i, (support, low) in enumerate(self.starts):
+            x = np.zeros((n, len(idx)))
+            if len(support) == 1:
+                a, = support
+                theta, bx = d[a].copy(), w[a]
+                x[a] = 1.0
+            else:
+                a, b = support
+                off = np.einsum("pm,pm->m", w[a], w[b])
+                theta = (_pair_min if low else _pair_max)(d[a], off, d[b])
+                x[a], x[b] = _pair_vector(d[a], off, d[b], theta)
+                bx = x[a] * w[a] + x[b] * w[b]
+            for it in range(_STAGE2_ITERATIONS):
+                theta, x, bx = _davidson_step(lam, w, x, bx, theta, low, support if it == 0 else ())
+            if low:
+                np.minimum(ub, theta, out=ub)
+            else:
+                np.maximum(lb, theta, out=lb)
+            if i % 2 == 1 or i == len(self.starts) - 1:
+                keep = _ratio(lb, ub) <= lim
+                if not keep.all():
+                    idx, lb, ub, w, d = idx[keep], lb[keep], ub[keep], w[:, :, keep], d[:, keep]
+                    if idx.size == 0:
+                        break
+        return idx, _ratio(lb, ub)
+
+    # -- bounds while G is rank deficient (rank r < n): Cauchy interlacing on the null space of G
+    def _rank_deficient_bounds(self, lam, vec, r, r_max):
+        """Lower bound on kappa' of every candidate that reaches rank r_max, and the data to refine it.
+
+        With S = the d0 = n - r null eigenvectors of G, lambda'_k <= lam_S,max + mu_k(W^T W), W = A_j V_S
+        (interlacing for the compression to S, then Weyl); k = n - r_max + 1 indexes the smallest nonzero
+        eigenvalue at rank r_max. mu_k is the smallest eigenvalue of the small matrix C (W W^T or W^T W) or 0.
+        Here mu_k is bounded by 2 x 2 principal submatrices of C; `_refine` uses its exact eigenvalue.
+        """
+        n = lam.size
+        k, p = self.blocks_s.shape[:2]
+        d0 = n - r
+        cols = list(range(d0)) + [n - 2, n - 1] if n >= 2 else list(range(d0)) + [n - 1]
+        w = (np.ascontiguousarray(vec[:, cols].T) @ self.xf).reshape(len(cols), p, k)
+        w0 = w[:d0]
+        c = np.einsum("iaj,ibj->abj", w0, w0) if p <= d0 else np.einsum("apj,bpj->abj", w0, w0)
+        kth = n - r_max + 1
+        zeros = d0 - c.shape[0]
+        if kth > zeros:
+            mu = c[np.arange(c.shape[0]), np.arange(c.shape[0])].min(axis=0)
+            for a in range(c.shape[0]):
+                for b in range(a + 1, c.shape[0]):
+                    np.minimum(mu, _pair_min(c[a, a], c[a, b], c[b, b]), out=mu)
+        else:
+            mu = np.zeros(k)
+        top = w[d0:]
+        dt = np.einsum("apj,apj->aj", top, top) + lam[cols[d0:], None]
+        lb = dt.max(axis=0)
+        if len(top) == 2:
+            lb = np.maximum(lb, _pair_max(dt[0], np.einsum("pj,pj->j", top[0], top[1]), dt[1]))
+        lam_s = lam[:d0].max()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = np.where(lam_s + mu > 0, lb / (lam_s + mu), np.inf)
+        return bound, (c, lb, lam_s, kth > zeros)
+
+    @staticmethod
+    def _refine(extra, idx):
+        c, lb, lam_s, nonzero = extra
+        if not nonzero:
+            return np.full(len(idx), np.inf) if lam_s <= 0 else lb[idx] / lam_s
+        mu = np.linalg.eigvalsh(np.ascontiguousarray(c[:, :, idx].transpose(2, 0, 1)))[:, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(lam_s + mu > 0, lb[idx] / (lam_s + mu), np.inf)
+
+    def choose(self, gram, available):
+        """Index of the block minimising (rank desc, kappa asc) of gram + A_j^T A_j, as the full scan would."""
+        n = gram.shape[0]
+        lam, vec = np.linalg.eigh(gram)
+        r = int(np.count_nonzero(lam > _LAM_RTOL * lam[-1]))
+        # rank of any candidate <= rank(G) + p; counting G's eigenvalues with a looser threshold keeps this
+        # bound safe when one of them lies near the rank threshold
+        r_max = min(n, int(np.count_nonzero(lam > 1e-2 * _LAM_RTOL * lam[-1])) + self.blocks_s.shape[1])
+        full = r == n
+        if full:
+            lb1, ub1 = self._stage1(lam, vec)
+            bound = _ratio(lb1, ub1)
+        else:
+            bound, extra = self._rank_deficient_bounds(lam, vec, r, r_max)
+
+        found = {"idx": [], "rank": [], "kappa": [], "best": np.inf, "rank_best": -1}
+
+        def evaluate(idx):
+            if idx.size == 0:
+                return
+            rk, kp = _evaluate(gram, self.blocks_s, idx)
+            self.n_exact += len(idx)
+            found["idx"].append(idx)
+            found["rank"].append(rk)
+            found["kappa"].append(kp)
+            top = rk.max()
+            if top > found["rank_best"]:
+                found["rank_best"], found["best"] = top, kp[rk == top].min()
+            elif top == found["rank_best"]:
+                found["best"] = min(found["best"], kp[rk == top].min())
+
+        def limit():
+            # a candidate whose bound exceeds this cannot reach kappa <= best (1 + TIE_RTOL); no pruning
+            # when rounding could be of the order of kappa itself (kappa near 1 / (n eps))
+            margin = _margin(found["best"], n)
+            if found["rank_best"] < r_max or margin >= 0.5:
+                return np.inf
+            return found["best"] * (1 + TIE_RTOL) / (1 - margin)
+
+        todo = available.copy()
+        pending = np.flatnonzero(todo)
+        seed = pending[np.argpartition(bound[pending], 7)[:8]] if pending.size > 8 else pending
+        evaluate(seed)
+        todo[seed] = False
+        cand = np.flatnonzero(todo & (bound <= limit()))
+
+        if not full:
+            bound[cand] = np.maximum(bound[cand], self._refine(extra, cand))
+            cand = cand[bound[cand] <= limit()]
+            cand = cand[np.argsort(bound[cand])]
+            for start in range(0, len(cand), 64):
+                part = cand[start:start + 64]
+                part = part[bound[part] <= limit()]
+                if part.size == 0:
+                    break
+                evaluate(part)
+        else:
+            # best first, but after every stage-2 chunk the most promising candidates are evaluated exactly,
+            # so that the limit tightens before more stage-2 work is done
+            order = _ascending(bound, cand)
+            ptr = 0
+            pool_idx, pool_bound = np.zeros(0, np.int64), np.zeros(0)
+            fresh = False
+            while True:
+                lim = limit()
+                if ptr >= len(order) and ptr < len(cand):       # past the sorted prefix: sort the rest
+                    cand = cand[bound[cand] <= lim]
+                    order = np.concatenate([order[:ptr], _ascending(bound, np.setdiff1d(cand, order[:ptr]))])
+                t1 = bound[order[ptr]] if ptr < len(order) else np.inf
+                t2 = pool_bound.min() if pool_idx.size else np.inf
+                if min(t1, t2) > lim or (ptr >= len(order) and pool_idx.size == 0):
+                    break
+                if t2 <= lim and (t2 <= t1 or fresh):
+                    take = np.argpartition(pool_bound, 15)[:16] if pool_idx.size > 16 else np.arange(pool_idx.size)
+                    take = take[pool_bound[take] <= lim]
+                    evaluate(pool_idx[take])
+                    keep = np.ones(pool_idx.size, bool)
+                    keep[take] = False
+                    pool_idx, pool_bound = pool_idx[keep], pool_bound[keep]
+                    fresh = False
+                else:
+                    take = order[ptr:ptr + _STAGE2_CHUNK]
+                    take = take[bound[take] <= lim]
+                    ptr = ptr + _STAGE2_CHUNK if len(take) == _STAGE2_CHUNK else len(order)
+                    kept, b2 = self._stage2(lam, vec, take, lb1[take], ub1[take], lim)
+                    pool_idx = np.concatenate([pool_idx, kept])
+                    pool_bound = np.concatenate([pool_bound, b2])
+                    fresh = True
+
+        idx = np.concatenate(found["idx"])
+        rank = np.concatenate(found["rank"])
+        kappa = np.concatenate(found["kappa"])
+        return _pick(idx, rank, kappa, self.position)
+
+
+class _ExactScan:
+    """The plain Step 4: every remaining block is evaluated at every step."""
+
+    def __init__(self, blocks_s, position):
+        self.blocks_s = blocks_s
+        self.position = position
+        self.n_exact = 0
+
+    def choose(self, gram, available):
+        idx = np.flatnonzero(available)
+        rank, kappa = _evaluate(gram, self.blocks_s, idx)
+        self.n_exact += len(idx)
+        return _pick(idx, rank, kappa, self.position)
+
+
+# ------------------------------------------------------------------------------------------ main entry
+
+def reduce_training_set(
+    blocks,
+    sn: float = 4.0,
+    tol: float = 5e-4,
+    scale_columns: bool = True,
+    max_blocks: int | None = None,
+    method: str = "fast",
+    column_names: Sequence[str] | None = None,
+) -> ReductionResult:
+    """Select a small, well-conditioned set of regressor blocks (section 4 Steps 1-4, section 6).
+
+    blocks        (K, p, n) regressor blocks A_l of eq. (6).
+    sn            condition-number bound S_n (> 1); the paper uses 4.
+    tol           bound on the relative change of sigma_max and sigma_min of minA / sqrt(n_blocks) in the
+                  last iteration (section 6; the paper uses 0.0005). tol=inf gives the plain Step-4 rule.
+    scale_columns divide every column by its RMS before selecting (recommended).
+    max_blocks    hard limit on the number of selected blocks (default K).
+    method        "fast" (branch and bound) or "exact" (full scan); both select the same blocks.
+    column_names  optional names of the n columns for error messages.
+    """
+    t0 = time.perf_counter()
+    blocks = check_blocks(blocks, column_names)
+    k, p, n = blocks.shape
+    max_blocks = _check_settings(k, sn, tol, max_blocks, method, scale_columns)
+    scale = column_rms(blocks) if scale_columns else np.ones(n)
+
+    with threadpool_limits(limits=1):
+        blocks_s = blocks / scale if scale_columns else blocks
+        cond1, rank1 = block_conditions(blocks_s)                      # Step 1
+        order = step2_order(cond1, rank1)                              # Step 2
+        position = np.empty(k, np.int64)
+        position[order] = np.arange(k)
+        scan = (_Scan if method == "fast" else _ExactScan)(blocks_s, position)
+
+        selected = [int(order[0])]                                     # Step 3
+        available = np.ones(k, bool)
+        available[order[0]] = False
+        gram = _add_grams(np.zeros((n, n)), blocks_s[order[:1]])[0]
+        history = [_history_row(gram, 1)]
+        stop_reason = "exhausted"
+        while True:                                                    # Step 4
+            if len(selected) >= max_blocks:
+                stop_reason = "max_blocks" if len(selected) < k else "exhausted"
+                break
+            j = scan.choose(gram, available)
+            selected.append(j)
+            available[j] = False
+            gram = _add_grams(gram, blocks_s[j:j + 1])[0]
+            history.append(_history_row(gram, len(selected)))
+            if _converged(history[-2], history[-1], n, sn, tol):       # section 6 stopping rule
+                stop_reason = "converged"
+                break
+        n_exact = scan.n_exact
+        sel = np.array(selected, dtype=np.int64)
+        cond_scaled = _svd_cond(blocks_s[sel].reshape(-1, n))
+        cond_unscaled = _svd_cond(blocks[sel].reshape(-1, n))
+    return ReductionResult(
+        selected_=sel,
+        cond_=cond_scaled,
+        cond_unscaled_=cond_unscaled,
+        column_scale_=scale,
+        history_=np.array(history, dtype=HISTORY_DTYPE),
+        stop_reason_=stop_reason,
+        seconds_=time.perf_counter() - t0,
+        method_=method,
+        n_exact_evaluations_=int(n_exact),
+    )
+
+
+def _history_row(gram, n_blocks):
+    lam = np.linalg.eigvalsh(gram[None])
+    rank, kappa = _rank_and_kappa(lam)
+    rank = int(rank[0])
+    lam = lam[0]
+    low = lam[lam.size - rank] if rank else 0.0
+    return (n_blocks, float(np.sqrt(kappa[0])), float(np.sqrt(lam[-1] / n_blocks)),
+            float(np.sqrt(max(low, 0.0) / n_blocks)), rank)
+
+
+def _converged(prev, cur, n, sn, tol):
+    _, _, smax0, smin0, rank0 = prev
+    _, cond, smax, smin, rank = cur
+    if rank < n or rank0 < n or not cond < sn:
+        return False
+    return abs(smax / smax0 - 1) <= tol and abs(smin / smin0 - 1) <= tol
+
+
+def _svd_cond(matrix):
+    s = np.linalg.svd(matrix, compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")

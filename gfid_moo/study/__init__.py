@@ -1,0 +1,1 @@
+"""Comparison studies: study files, the runner (serial or Dask), analysis and figures."""

@@ -1,0 +1,403 @@
+"""Run every (problem, algorithm, seed) of a study, serially or on Dask, resumably.
+
+Each finished run is one JSON file OUT/runs/<problem>__<algorithm>__seed<k>.json, written
+atomically (temp file + os.replace) by the process that drives the study. The file holds only
+what the seed determines, so the same study gives byte-identical run files serially and on Dask;
+wall-clock times go to OUT/timing/<name>.json. On start, valid run files are kept, corrupt ones
+are reported and redone, and a run file made with other settings stops the study.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import socket
+import sys
+import tempfile
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pymoo.core.problem import Problem
+
+from gfid_moo.study.definition import PYMOO_PREFIX, ProblemRef, RunSpec, StudyDefinition, load_study
+
+RUN_FORMAT = "gfid_moo.study_run/1"
+RUN_KEYS = ("format", "name", "settings", "objectives", "log_objectives", "structure_max", "n_eval", "F",
+            "chosen", "history", "test", "model")
+PREVIEW_S = 3.0  # seconds of the test path whose torques a run file keeps for the figures
+
+
+class RunFileError(ValueError):
+    """A run file that is corrupt or incomplete."""
+
+
+class RunConflictError(ValueError):
+    """Run files in OUT that were made with other settings than the study's."""
+
+
+# ---- problems, built once per process -------------------------------------------------------
+class PymooBenchmark(Problem):
+    """A pymoo test problem (`pymoo:zdt1`) as `identify` expects it: no model behind a solution."""
+
+    def __init__(self, name: str):
+        from pymoo.problems import get_problem
+
+        self.name_, self.inner = name, get_problem(name)
+        inner = self.inner
+        super().__init__(n_var=inner.n_var, n_obj=inner.n_obj, n_ieq_constr=inner.n_ieq_constr,
+                         n_eq_constr=inner.n_eq_constr, xl=inner.xl, xu=inner.xu, vtype=inner.vtype)
+
+    def _evaluate(self, X, out, *args, **kwargs):
+        out.update(self.inner.evaluate(X, return_values_of=list(out), return_as_dictionary=True))
+
+    def model(self, x):
+        return None
+
+
+_BUILT: dict[tuple[str, str], object] = {}
+_DATA: dict[tuple, tuple] = {}
+
+
+def built_problem(ref: ProblemRef):
+    """The BuiltProblem of a problem file (or a PymooBenchmark), cached per process by path and content;
+    problems that simulate the same data (robot, samples, seed, noise) share one simulation."""
+    key = (ref.source, ref.digest())
+    if key not in _BUILT:
+        if ref.is_pymoo:
+            _BUILT[key] = PymooBenchmark(ref.source[len(PYMOO_PREFIX):])
+        else:
+            from gfid_moo.problems.definition import ProblemDefinition
+
+            definition = ProblemDefinition.from_toml(ref.source)
+            data_key = (definition.robot, definition.data_file, definition.test_file, definition.samples,
+                        definition.test_samples, definition.seed, definition.noise)
+            if data_key not in _DATA:
+                _DATA[data_key] = definition.load_data()
+            _BUILT[key] = definition.build(*_DATA[data_key])
+    return _BUILT[key]
+
+
+# ---- one run ---------------------------------------------------------------------------------
+def run_one(spec: RunSpec) -> dict:
+    """The run file's content for one run: a pure function of `spec` (and the library's code)."""
+    from threadpoolctl import threadpool_limits
+
+    from gfid_moo.greybox.model_file import model_to_dict
+    from gfid_moo.identification.fuzzy_identification import identify
+    from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
+
+    built = built_problem(spec.problem)
+    problem = built if spec.problem.is_pymoo else built.problem
+    with threadpool_limits(limits=1):  # many small BLAS calls; and bit-reproducible across processes
+        result = identify(problem, spec.algorithm, spec.seed, spec.n_evals, spec.pop_size, spec.rel_tol)
+        test = None if spec.problem.is_pymoo else built.test
+        preview = None
+        if test is not None and result.model is not None:
+            predicted = result.model.predict(test)
+            keep = test.t_s - test.t_s[0] <= PREVIEW_S
+            preview = {"rel_rms_percent": relative_rms_percent(predicted, test.tau).tolist(),
+                       "t_s": test.t_s[keep].tolist(), "tau": test.tau[keep].tolist(),
+                       "predicted": predicted[keep].tolist()}
+    if spec.problem.is_pymoo:
+        objectives = [f"f{i + 1}" for i in range(problem.n_obj)]
+        log_objectives, structure_max = [], None
+    else:
+        tsk, n_c = problem.layout.tsk, len(problem.layout.candidates)
+        objectives, log_objectives = ["error", "mfs_ratio", "rules_ratio"], [0]
+        structure_max = {"mfs": int(n_c * tsk.max_n_mfs), "rules": int(n_c * tsk.max_n_rules)}
+    history, last = [], None
+    for n_eval, front in result.history:  # keep the generations where the archive front changed
+        if front is not None and (last is None or not np.array_equal(front, last)):
+            history.append([int(n_eval), _sorted(front).tolist()])
+            last = front
+    order = np.lexsort(result.F.T[::-1])
+    return {
+        "format": RUN_FORMAT, "name": spec.name, "settings": spec.settings(), "objectives": objectives,
+        "log_objectives": log_objectives, "structure_max": structure_max, "n_eval": int(result.n_eval),
+        "F": result.F[order].tolist(), "chosen": int(np.flatnonzero(order == result.chosen)[0]),
+        "history": history, "test": preview,
+        "model": None if result.model is None else model_to_dict(result.model),
+    }
+
+
+def _sorted(F: np.ndarray) -> np.ndarray:
+    return F[np.lexsort(F.T[::-1])]
+
+
+def timed_run(run_function, spec: RunSpec) -> tuple[dict, dict]:
+    """(record, timing) of one run; timing is kept apart from the record, which must be reproducible.
+    The problem is built (or taken from this process's cache) before the run's clock starts."""
+    start = time.perf_counter()
+    built_problem(spec.problem)
+    built = time.perf_counter()
+    record = run_function(spec)
+    return record, {"seconds": time.perf_counter() - built, "build_seconds": built - start,
+                    "host": socket.gethostname(), "pid": os.getpid()}
+
+
+# ---- run files -------------------------------------------------------------------------------
+def run_path(out, spec: RunSpec) -> Path:
+    return Path(out) / "runs" / f"{spec.name}.json"
+
+
+def timing_path(out, spec: RunSpec) -> Path:
+    return Path(out) / "timing" / f"{spec.name}.json"
+
+
+def write_json_atomic(path, content: dict) -> Path:
+    """Temp file in the same folder, fsync, os.replace: readers see the old file or the whole new one."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=True) + "\n"
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def read_run(path) -> dict:
+    """A run file's record, checked for completeness (RunFileError if it is not a valid run file)."""
+    path = Path(path)
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise RunFileError(f"{path}: unreadable run file: {err}") from err
+    if not isinstance(record, dict) or record.get("format") != RUN_FORMAT:
+        raise RunFileError(f"{path}: not a {RUN_FORMAT} run file")
+    missing = [k for k in RUN_KEYS if k not in record]
+    if missing:
+        raise RunFileError(f"{path}: missing {missing}")
+    F = np.asarray(record["F"], dtype=float)
+    if F.ndim != 2 or F.shape[1] != len(record["objectives"]) or len(F) == 0:
+        raise RunFileError(f"{path}: F must be a non-empty (n, {len(record['objectives'])}) array")
+    if not 0 <= record["chosen"] < len(F):
+        raise RunFileError(f"{path}: chosen {record['chosen']} out of range")
+    return record
+
+
+@dataclass
+class Scan:
+    """The state of OUT for a study: valid run files, runs still to do, and corrupt files found."""
+
+    done: dict[str, Path] = field(default_factory=dict)
+    todo: list[RunSpec] = field(default_factory=list)
+    corrupt: list[tuple[Path, str]] = field(default_factory=list)
+
+
+def scan_runs(study: StudyDefinition, out) -> Scan:
+    """Check every run file of the study in OUT/runs (removing temp files a killed write left)."""
+    runs_dir = Path(out) / "runs"
+    for folder in (runs_dir, Path(out) / "timing"):
+        for tmp in folder.glob(".*.json.*.tmp") if folder.is_dir() else []:
+            tmp.unlink(missing_ok=True)
+    scan, conflicts = Scan(), []
+    for spec in study.runs():
+        path = run_path(out, spec)
+        if not path.exists():
+            scan.todo.append(spec)
+            continue
+        try:
+            record = read_run(path)
+        except RunFileError as err:
+            scan.corrupt.append((path, str(err)))
+            scan.todo.append(spec)
+            continue
+        if record["settings"] != spec.settings():
+            differ = {k: (record["settings"].get(k), v) for k, v in spec.settings().items()
+                      if record["settings"].get(k) != v}
+            conflicts.append(f"{path.name}: {', '.join(f'{k} {a!r} != {b!r}' for k, (a, b) in differ.items())}")
+            continue
+        scan.done[spec.name] = path
+    if conflicts:
+        raise RunConflictError(f"{runs_dir}: {len(conflicts)} run file(s) were made with other settings than "
+                               f"{study.source}, e.g. {conflicts[0]}; remove them or choose another output folder")
+    return scan
+
+
+# ---- the study -------------------------------------------------------------------------------
+class StudyProgress:
+    """done/total, elapsed and ETA on a stream (one line per finished run; redrawn on a terminal)."""
+
+    def __init__(self, label: str, total: int, done: int, stream=None, enabled: bool = True):
+        self.label, self.total, self.done, self.stream = label, total, done, stream or sys.stderr
+        self.enabled, self.start, self.finished, self.failed = enabled, time.perf_counter(), 0, 0
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+
+    def message(self, text: str) -> None:
+        if self.enabled:
+            print(("\n" if self.tty else "") + text, file=self.stream, flush=True)
+
+    def update(self, name: str, seconds: float | None, ok: bool = True) -> None:
+        self.finished += 1
+        self.failed += not ok
+        self.done += ok
+        if not self.enabled:
+            return
+        elapsed = time.perf_counter() - self.start
+        remaining = self.total - self.done - self.failed
+        eta = elapsed / self.finished * remaining if remaining else 0.0
+        last = f"{name} ({seconds:.1f} s)" if ok and seconds is not None else f"{name} FAILED"
+        text = (f"[{self.label}] {self.done}/{self.total} done" + (f", {self.failed} failed" if self.failed else "")
+                + f" | elapsed {_clock(elapsed)} | ETA {_clock(eta)} | last: {last}")
+        print(("\r\033[K" if self.tty else "") + text, end="" if self.tty else "\n", file=self.stream, flush=True)
+
+
+def _clock(seconds: float) -> str:
+    minutes, secs = divmod(int(round(seconds)), 60)
+    return f"{minutes}m{secs:02d}s"
+
+
+@dataclass
+class StudyRun:
+    """What run_study did."""
+
+    total: int
+    kept: list[str]
+    ran: list[str]
+    failed: dict[str, str]
+    corrupt: list[tuple[Path, str]]
+    seconds: float
+
+    @property
+    def complete(self) -> bool:
+        return not self.failed
+
+
+def run_study(study: StudyDefinition, out, scheduler: str = "local", n_workers: int = 2, progress: bool = True,
+              run_function=run_one, stream=None) -> StudyRun:
+    """Run the study's missing runs into OUT/runs; scheduler is "serial", "local" (a LocalCluster of
+    n_workers single-threaded processes) or the address of a running Dask scheduler. With Dask,
+    run_function must be importable by the workers."""
+    start = time.perf_counter()
+    out = Path(out)
+    scan = scan_runs(study, out)
+    total = len(study.runs())
+    display = StudyProgress(study.label, total, len(scan.done), stream, enabled=progress)
+    for path, reason in scan.corrupt:
+        display.message(f"[{study.label}] corrupt run file, redoing it: {reason}")
+    display.message(f"[{study.label}] {total} runs: {len(scan.done)} already done, {len(scan.todo)} to run "
+                    f"({scheduler})")
+    ran, failed = [], {}
+
+    def finish(spec, outcome=None, error=None):
+        if error is None:
+            record, timing = outcome
+            write_json_atomic(timing_path(out, spec), timing)  # first, so a run file always has its timing
+            write_json_atomic(run_path(out, spec), record)
+            ran.append(spec.name)
+            display.update(spec.name, timing["seconds"])
+        else:
+            failed[spec.name] = f"{type(error).__name__}: {error}"
+            display.update(spec.name, None, ok=False)
+            display.message(f"[{study.label}] {spec.name} failed: {failed[spec.name]}")
+
+    if scan.todo and scheduler == "serial":
+        for spec in scan.todo:
+            try:
+                outcome = timed_run(run_function, spec)
+            except Exception as err:  # one failed run must not stop the others
+                finish(spec, error=err)
+            else:
+                finish(spec, outcome)
+    elif scan.todo:
+        _run_dask(scan.todo, scheduler, n_workers, run_function, finish)
+    if display.tty and progress:
+        print(file=display.stream)
+    return StudyRun(total, sorted(scan.done), ran, failed, scan.corrupt, time.perf_counter() - start)
+
+
+def _run_dask(todo: list[RunSpec], scheduler: str, n_workers: int, run_function, finish) -> None:
+    import logging
+
+    from distributed import Client, LocalCluster, as_completed
+
+    import dask
+
+    threads = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    cluster = None
+    if scheduler == "local":
+        # Dask's default pre-spawn environment also sets MALLOC_TRIM_THRESHOLD_=65536, which makes
+        # glibc return memory after every large temporary: measured 1/3 of the CPU time in the kernel
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": threads}):
+            cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.WARNING, env=threads)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    try:
+        tag = uuid.uuid4().hex[:8]  # unique keys: a shared scheduler may hold another study's runs
+        futures = {client.submit(timed_run, run_function, spec, pure=False, key=f"{spec.name}-{tag}"): spec
+                   for spec in todo}
+        for future in as_completed(futures):
+            spec = futures[future]
+            try:
+                outcome = future.result()
+            except Exception as err:
+                finish(spec, error=err)
+            else:
+                finish(spec, outcome)
+            future.release()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+# ---- the command -----------------------------------------------------------------------------
+def run_and_report(study: StudyDefinition, out, scheduler: str = "local", progress: bool = True) -> StudyRun:
+    """Run the study, then write its tables and figures into OUT."""
+    from gfid_moo.study.analysis import analyse, write_tables
+    from gfid_moo.study.figures import write_figures
+
+    run = run_study(study, out, scheduler=scheduler, progress=progress)
+    if run.failed:
+        print(f"[{study.label}] {len(run.failed)} run(s) failed; the analysis covers the finished ones",
+              file=sys.stderr)
+    analysis = analyse(study, out)
+    write_tables(analysis, out)
+    write_figures(analysis, out)
+    run_seconds = analysis.runs["seconds"].sum() if len(analysis.runs) else 0.0
+    write_json_atomic(Path(out) / "study.json", {
+        "label": study.label, "source": study.source, "problems": {p.key: p.source for p in study.problems},
+        "algorithms": list(study.algorithms), "seeds": list(study.seeds), "n_evals": study.n_evals,
+        "pop_size": study.pop_size, "rel_tol": study.rel_tol, "scheduler": scheduler, "n_runs": run.total,
+        "n_kept": len(run.kept), "n_ran": len(run.ran), "failed": run.failed, "missing": analysis.missing,
+        "wall_seconds_this_invocation": round(run.seconds, 2), "sum_run_seconds": round(float(run_seconds), 2),
+        "machine": f"{platform.machine()}, {os.cpu_count()} cpus, python {platform.python_version()}",
+    })
+    return run
+
+
+def default_out(study: StudyDefinition) -> Path:
+    return Path("results") / study.label
+
+
+def cmd_study(args) -> int:
+    """`gfid-moo study FILE [--scheduler ADDRESS|local|serial] [--out DIR] [--quick]`."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    study = load_study(args.file, quick=getattr(args, "quick", False))
+    out = Path(args.out) if getattr(args, "out", None) else default_out(study)
+    scheduler = getattr(args, "scheduler", None) or "local"
+    run = run_and_report(study, out, scheduler=scheduler)
+    print(f"{study.label}: {len(run.kept) + len(run.ran)}/{run.total} runs in {out}/runs "
+          f"({len(run.ran)} run now, {len(run.kept)} kept, {len(run.failed)} failed), {run.seconds:.1f} s")
+    return 0 if run.complete else 1
+
+
+def add_study_arguments(parser) -> None:
+    """The arguments of `gfid-moo study` (for the CLI and studies/compare_algorithms.py)."""
+    parser.add_argument("file", help="study file, e.g. studies/paper_study.toml")
+    parser.add_argument("--scheduler", default="local",
+                        help="serial | local (a LocalCluster of 2 single-threaded workers) | ADDRESS of a Dask scheduler")
+    parser.add_argument("--out", default=None, help="output folder (default: results/<study label>)")
+    parser.add_argument("--quick", action="store_true", help="apply the study file's [quick] overrides")
