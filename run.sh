@@ -1,5 +1,15 @@
 #!/usr/bin/env bash
-# The main job with embedded defaults: simulate -> Table 1 -> reduction -> baselines, into results/.
+# The main job with embedded defaults: simulate -> Table 1 -> reduction -> baselines (results/preprocessing),
+# then identify with every algorithm and seed -> tables and figures (results/paper_study).
+# ./run.sh --quick runs the short variant of the comparison study (results/paper_study_quick).
 source "$(dirname "$0")/venv.sh"
 cd "$root"
-exec python studies/preprocessing.py "$@"
+quick=()
+for arg in "$@"; do
+    case "$arg" in
+        --quick) quick=(--quick) ;;
+        *) echo "usage: ./run.sh [--quick]" >&2; exit 2 ;;
+    esac
+done
+python studies/preprocessing.py
+python studies/compare_algorithms.py studies/paper_study.toml "${quick[@]}"

@@ -204,6 +204,12 @@ def build_parser() -> argparse.ArgumentParser:
     predict.add_argument("data", help="joint data file with the model's joints")
     predict.add_argument("--out", required=True, help="PRED.csv or PRED.parquet (t, tau1..taup)")
     predict.set_defaults(run=cmd_predict)
+
+    from gfid_moo.study.runner import add_study_arguments, cmd_study
+
+    study = sub.add_parser("study", help="run a study definition (problems x algorithms x seeds) and analyse it")
+    add_study_arguments(study)
+    study.set_defaults(run=cmd_study)
     return parser
 
 
