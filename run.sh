@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job with embedded defaults: simulate -> Table 1 -> reduction -> baselines (results/preprocessing),
 # then identify with every algorithm and seed -> tables and figures (results/paper_study).
-# ./run.sh --quick runs the short variant of the comparison study (results/paper_study_quick).
+# ./run.sh --quick runs only the short variant of the comparison study (results/paper_study_quick).
 source "$(dirname "$0")/venv.sh"
 cd "$root"
 quick=()
@@ -11,5 +11,7 @@ for arg in "$@"; do
         *) echo "usage: ./run.sh [--quick]" >&2; exit 2 ;;
     esac
 done
-python studies/preprocessing.py
+if [ ${#quick[@]} -eq 0 ]; then
+    python studies/preprocessing.py
+fi
 python studies/compare_algorithms.py studies/paper_study.toml "${quick[@]}"
