@@ -122,7 +122,8 @@ def test_invalid_study_files_are_rejected_naming_the_file_and_key(tmp_path, text
 
 
 def test_the_budget_may_be_given_per_problem(tmp_path):
-    text = ZDT_STUDY.format(seeds=1, n_evals="{ zdt1 = 300, zdt2 = 500 }").replace('"pymoo:zdt1"]', '"pymoo:zdt1", "pymoo:zdt2"]')
+    text = ZDT_STUDY.format(seeds=1, n_evals="{ zdt1 = 300, zdt2 = 500 }")
+    text = text.replace('"pymoo:zdt1"]', '"pymoo:zdt1", "pymoo:zdt2"]')
     study = load_study(write_study(tmp_path, text))
     assert {r.problem.key: r.n_evals for r in study.runs()} == {"zdt1": 300, "zdt2": 500}
     with pytest.raises(StudyFileError, match="n_evals must give a budget for each problem"):

@@ -399,7 +399,8 @@ def write_tables(analysis: StudyAnalysis, out) -> list[Path]:
               "summary": (analysis.summary, "Per problem and algorithm (medians over seeds)"),
               "rank_tests": (analysis.tests, "Two-sided Mann-Whitney U and Wilcoxon rank-sum tests; A12 = P(a > b)"),
               "hv_curves": (analysis.hv_curves, "Hypervolume against evaluations: median and quartiles"),
-              "normalisation": (analysis.normalisation, "Hypervolume normalisation per problem "
+              "normalisation": (analysis.normalisation, "Hypervolume normalisation per problem: bounds of the transformed "
+                                                        "objective over all final fronts "
                                                         f"(reference point {REF} per normalised objective)")}
     for name, (frame, title) in tables.items():
         write_frame(frame, out / name, title=title)
@@ -430,11 +431,12 @@ def write_tables(analysis: StudyAnalysis, out) -> list[Path]:
         error_table = pd.DataFrame({"test_rel_rms_percent": errors},
                                    index=[f"tau{j + 1}" for j in range(len(errors))])
         error_table["paper_bound_percent"] = PAPER_TEST_ERROR_PERCENT
+        table_3_md = _blank(table_3).to_markdown(index=False, floatfmt=".5g", missingval="")
         text = (f"# {key}: the best run's chosen model ({best.name})\n\n"
                 f"## Table 2: number of MFs per input of each FLS\n\nThis study:\n\n{table_2.to_markdown()}\n\n"
                 f"The paper:\n\n{PAPER_TABLE_2.to_markdown()}\n\n"
                 f"## Table 3: the FLSs' MFs and rules\n\nThis study (x = 2 (q - q_lower) / (q_upper - q_lower) - 1;"
-                f" consequents in the function's units):\n\n{_blank(table_3).to_markdown(index=False, floatfmt='.5g', missingval='')}\n\n"
+                f" consequents in the function's units):\n\n{table_3_md}\n\n"
                 f"The paper (MF: centre, spread; rule: consequents; weight):\n\n{PAPER_TABLE_3.to_markdown()}\n\n"
                 f"## Test-path error (relative RMS per joint) against the paper's < {PAPER_TEST_ERROR_PERCENT}%\n\n"
                 f"{error_table.to_markdown(floatfmt='.4g')}\n")

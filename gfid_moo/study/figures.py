@@ -76,7 +76,7 @@ def hv_against_evaluations(analysis: StudyAnalysis, problem: str, path) -> Path:
         ax.fill_between(group.n_eval, group.hv_q25, group.hv_q75, color=line.get_color(), alpha=0.25, lw=0)
     ax.set_xlabel("evaluations")
     ax.set_ylabel("hypervolume (normalised, ref 1.1)")
-    ax.set_title(f"{problem}: hypervolume of the archive front, median and inter-quartile range")
+    ax.set_title(f"{problem}: hypervolume of the archive front (median, IQR)")
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
