@@ -38,7 +38,7 @@ TIE_RTOL = 1e-12
 _LAM_RTOL = RANK_RTOL**2
 _EPS = np.finfo(float).eps
 _EXACT_CHUNK = 2048
-_STAGE2_ITERATIONS = 2
+_STAGE2_ITERATIONS = 1
 _STAGE2_CHUNK = 1024
 _STAGE1_WIDTH = 3                   # stage-1 Ritz pairs among the 3 lowest / highest eigenvectors
 
@@ -166,11 +166,16 @@ def _rank_and_kappa(lam: np.ndarray):
     return rank, kappa
 
 
-def block_conditions(blocks: np.ndarray):
-    """Step 1: cond (eq. (8), nonzero singular values) and rank of every single block, shapes (K,)."""
+def _block_spectra(blocks: np.ndarray) -> np.ndarray:
+    """Eigenvalues (K, min(p, n)) of A_l A_l^T (or A_l^T A_l), i.e. squared singular values of each block."""
     k, p, n = blocks.shape
     small = blocks @ blocks.transpose(0, 2, 1) if p <= n else blocks.transpose(0, 2, 1) @ blocks
-    rank, kappa = _rank_and_kappa(np.linalg.eigvalsh(small))
+    return np.linalg.eigvalsh(small)
+
+
+def block_conditions(blocks: np.ndarray):
+    """Step 1: cond (eq. (8), nonzero singular values) and rank of every single block, shapes (K,)."""
+    rank, kappa = _rank_and_kappa(_block_spectra(blocks))
     return np.sqrt(kappa), rank
 
 
@@ -304,21 +309,24 @@ class _Scan:
     In the eigenbasis of G = V diag(lam) V^T a candidate's Gram matrix is diag(lam) + B^T B, B = A_j V. For
     any trial vector x the Rayleigh quotient R(x) lies in [lambda'_min, lambda'_max], so
     kappa' >= R(x_top) / R(x_low): a lower bound whatever x is, tight when x is close to an extreme
-    eigenvector. Stage 1 (all candidates): x = Ritz vectors on pairs of the 3 lowest / 3 highest
-    eigenvectors of G. Stage 2 (candidates stage 1 does not exclude, in order of their bound): single
-    eigenvectors and pairs, each with one first-order correction x_k = (B^T B x)_k / (theta - lam_k) off its
-    support. Stage 3: the exact kappa, in order of the bounds, until the next bound exceeds the best value
-    found times (1 + TIE_RTOL) plus a rounding margin; the 8 candidates with the lowest stage-1 bounds seed
-    the best value. While G is rank deficient the bound uses Cauchy interlacing on the null space of G.
+    eigenvector. Stage 1 (all candidates): Ritz vectors on pairs of the 3 lowest / 3 highest eigenvectors
+    of G, and lambda'_max >= sigma_max(A_j)^2. Stage 2 (chunks of the candidates stage 1 does not exclude,
+    lowest bound first): the same pairs, each improved by one Davidson step. Stage 3: the
+    exact kappa of the pooled candidates, lowest bound first, interleaved with stage 2; the search ends when
+    every remaining bound exceeds the best value times (1 + TIE_RTOL) plus a rounding margin. While G is
+    rank deficient, stage 1 uses Cauchy interlacing on the null space of G and stage 2 a trial vector
+    orthogonal to the null space of G + A_j^T A_j.
     """
 
-    def __init__(self, blocks_s, position):
+    def __init__(self, blocks_s, position, block_top=None):
         self.blocks_s = blocks_s                                     # (K, p, n)
         k, p, n = blocks_s.shape
         self.xf = np.ascontiguousarray(blocks_s.transpose(2, 1, 0)).reshape(n, p * k)  # (n, p*K)
         self.position = position
+        # lambda'_max >= sigma_max(A_j)^2 since G is positive semidefinite
+        self.block_top = _block_spectra(blocks_s)[:, -1] if block_top is None else block_top
         self.n_exact = 0
-        lo = [c for c in ((0, 1), (1, 2), (2, 3), (0, 2), (0,)) if max(c) < n]
+        lo = [c for c in ((0, 1), (1, 2), (0, 2)) if max(c) < n] or [(0,)]
         self.starts = [s for c in lo for s in ((c, True), (tuple(n - 1 - i for i in c), False))]
 
     def _stage1(self, lam, vec):
@@ -377,25 +385,24 @@ class _Scan:
                         break
         return idx, _ratio(lb, ub)
 
-    # -- bounds while G is rank deficient (rank r < n): Cauchy interlacing on the null space of G
+    # -- bounds while G is rank deficient (rank r < n)
     def _rank_deficient_bounds(self, lam, vec, r, r_max):
-        """Lower bound on kappa' of every candidate that reaches rank r_max, and the data to refine it.
+        """Lower bounds on kappa' of every candidate, valid for a candidate that reaches rank r_max.
 
-        With S = the d0 = n - r null eigenvectors of G, lambda'_k <= lam_S,max + mu_k(W^T W), W = A_j V_S
-        (interlacing for the compression to S, then Weyl); k = n - r_max + 1 indexes the smallest nonzero
-        eigenvalue at rank r_max. mu_k is the smallest eigenvalue of the small matrix C (W W^T or W^T W) or 0.
-        Here mu_k is bounded by 2 x 2 principal submatrices of C; `_refine` uses its exact eigenvalue.
+        With S = the d0 = n - r null eigenvectors of G and W = A_j V_S, Cauchy interlacing on S and Weyl give
+        lambda'_k <= max(lam_S) + mu_k(W^T W), k = n - r_max + 1 the index of the smallest nonzero eigenvalue
+        at rank r_max; mu_k (the smallest eigenvalue of W W^T or W^T W, or 0) is bounded here by 2 x 2
+        principal submatrices.
         """
         n = lam.size
         k, p = self.blocks_s.shape[:2]
         d0 = n - r
-        cols = list(range(d0)) + [n - 2, n - 1] if n >= 2 else list(range(d0)) + [n - 1]
+        cols = list(range(d0)) + ([n - 2, n - 1] if n - 2 >= d0 else [n - 1])
         w = (np.ascontiguousarray(vec[:, cols].T) @ self.xf).reshape(len(cols), p, k)
         w0 = w[:d0]
         c = np.einsum("iaj,ibj->abj", w0, w0) if p <= d0 else np.einsum("apj,bpj->abj", w0, w0)
         kth = n - r_max + 1
-        zeros = d0 - c.shape[0]
-        if kth > zeros:
+        if kth > d0 - c.shape[0]:
             mu = c[np.arange(c.shape[0]), np.arange(c.shape[0])].min(axis=0)
             for a in range(c.shape[0]):
                 for b in range(a + 1, c.shape[0]):
@@ -404,22 +411,59 @@ class _Scan:
             mu = np.zeros(k)
         top = w[d0:]
         dt = np.einsum("apj,apj->aj", top, top) + lam[cols[d0:], None]
-        lb = dt.max(axis=0)
+        lb = np.maximum(dt.max(axis=0), self.block_top)
         if len(top) == 2:
-            lb = np.maximum(lb, _pair_max(dt[0], np.einsum("pj,pj->j", top[0], top[1]), dt[1]))
-        lam_s = lam[:d0].max()
+            np.maximum(lb, _pair_max(dt[0], np.einsum("pj,pj->j", top[0], top[1]), dt[1]), out=lb)
+        ub = lam[:d0].max() + mu
         with np.errstate(divide="ignore", invalid="ignore"):
-            bound = np.where(lam_s + mu > 0, lb / (lam_s + mu), np.inf)
-        return bound, (c, lb, lam_s, kth > zeros)
+            return lb, np.where(ub > 0, lb / ub, np.inf)
 
-    @staticmethod
-    def _refine(extra, idx):
-        c, lb, lam_s, nonzero = extra
-        if not nonzero:
-            return np.full(len(idx), np.inf) if lam_s <= 0 else lb[idx] / lam_s
-        mu = np.linalg.eigvalsh(np.ascontiguousarray(c[:, :, idx].transpose(2, 0, 1)))[:, 0]
+    def _rank_deficient_stage2(self, lam, vec, idx, lb, r, lim):
+        """Sharper bounds for the candidates idx (kept if <= lim). At rank r + p the null space of G' is
+        N' = null(G) & null(A_j), and lambda'_k = min R(x) over x orthogonal to N'. Trial x: the Ritz vector of
+        W^T W in the row space of W (orthogonal to N') and a Davidson step into range(G). lambda'_max: the
+        stage-2 starts on the top eigenvectors."""
+        n = lam.size
+        p = self.blocks_s.shape[1]
+        m = len(idx)
+        d0 = n - r
+        sub = self.blocks_s[idx].reshape(m * p, n)
+        w = np.ascontiguousarray((vec.T @ sub.T).reshape(n, m, p).transpose(0, 2, 1))   # (n, p, m) = B^T
+        ws = w[:d0]
+        if p <= d0:                                    # smallest nonzero eigenvector of W^T W: W^T v
+            _, evec = np.linalg.eigh(np.einsum("ipm,iqm->mpq", ws, ws))
+            z = np.einsum("ipm,mp->im", ws, evec[:, :, 0])
+        else:
+            _, evec = np.linalg.eigh(np.einsum("ipm,jpm->mij", ws, ws))
+            z = evec[:, :, 0].T
+        x = np.zeros((n, m))
+        x[:d0] = z / np.maximum(np.sqrt(np.einsum("im,im->m", z, z)), np.finfo(float).tiny)
+        bx = np.einsum("kpm,km->pm", w, x)
+        theta = np.einsum("k,km,km->m", lam, x, x) + np.einsum("pm,pm->m", bx, bx)
+        ub, _, _ = _davidson_step(lam, w, x, bx, theta, True, range(d0))
+        lb = lb.copy()
+        for support, low in self.starts:
+            if low or min(support) < d0:
+                continue
+            x = np.zeros((n, m))
+            if len(support) == 1:
+                x[support[0]] = 1.0
+                theta = lam[support[0]] + np.einsum("pm,pm->m", w[support[0]], w[support[0]])
+                bx = w[support[0]]
+            else:
+                a, b = support
+                da = lam[a] + np.einsum("pm,pm->m", w[a], w[a])
+                db = lam[b] + np.einsum("pm,pm->m", w[b], w[b])
+                off = np.einsum("pm,pm->m", w[a], w[b])
+                theta = _pair_max(da, off, db)
+                x[a], x[b] = _pair_vector(da, off, db, theta)
+                bx = x[a] * w[a] + x[b] * w[b]
+            theta, _, _ = _davidson_step(lam, w, x, bx, theta, False, support)
+            np.maximum(lb, theta, out=lb)
         with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(lam_s + mu > 0, lb[idx] / (lam_s + mu), np.inf)
+            bound = np.where(ub > 0, lb / np.where(ub > 0, ub, 1.0), np.inf)
+        ok = bound <= lim
+        return idx[ok], bound[ok]
 
     def choose(self, gram, available):
         """Index of the block minimising (rank desc, kappa asc) of gram + A_j^T A_j, as the full scan would."""
@@ -432,9 +476,19 @@ class _Scan:
         full = r == n
         if full:
             lb1, ub1 = self._stage1(lam, vec)
+            np.maximum(lb1, self.block_top, out=lb1)
             bound = _ratio(lb1, ub1)
+
+            def refine(take, lim):
+                return self._stage2(lam, vec, take, lb1[take], ub1[take], lim)
         else:
-            bound, extra = self._rank_deficient_bounds(lam, vec, r, r_max)
+            lb1, bound = self._rank_deficient_bounds(lam, vec, r, r_max)
+            sharp = r_max == r + self.blocks_s.shape[1] or r_max == n   # N' as in the stage-2 argument
+
+            def refine(take, lim):
+                if not sharp:
+                    return take, bound[take]
+                return self._rank_deficient_stage2(lam, vec, take, lb1[take], r, lim)
 
         found = {"idx": [], "rank": [], "kappa": [], "best": np.inf, "rank_best": -1}
 
@@ -467,48 +521,37 @@ class _Scan:
         todo[seed] = False
         cand = np.flatnonzero(todo & (bound <= limit()))
 
-        if not full:
-            bound[cand] = np.maximum(bound[cand], self._refine(extra, cand))
-            cand = cand[bound[cand] <= limit()]
-            cand = cand[np.argsort(bound[cand])]
-            for start in range(0, len(cand), 64):
-                part = cand[start:start + 64]
-                part = part[bound[part] <= limit()]
-                if part.size == 0:
-                    break
-                evaluate(part)
-        else:
-            # best first, but after every stage-2 chunk the most promising candidates are evaluated exactly,
-            # so that the limit tightens before more stage-2 work is done
-            order = _ascending(bound, cand)
-            ptr = 0
-            pool_idx, pool_bound = np.zeros(0, np.int64), np.zeros(0)
-            fresh = False
-            while True:
-                lim = limit()
-                if ptr >= len(order) and ptr < len(cand):       # past the sorted prefix: sort the rest
-                    cand = cand[bound[cand] <= lim]
-                    order = np.concatenate([order[:ptr], _ascending(bound, np.setdiff1d(cand, order[:ptr]))])
-                t1 = bound[order[ptr]] if ptr < len(order) else np.inf
-                t2 = pool_bound.min() if pool_idx.size else np.inf
-                if min(t1, t2) > lim or (ptr >= len(order) and pool_idx.size == 0):
-                    break
-                if t2 <= lim and (t2 <= t1 or fresh):
-                    take = np.argpartition(pool_bound, 15)[:16] if pool_idx.size > 16 else np.arange(pool_idx.size)
-                    take = take[pool_bound[take] <= lim]
-                    evaluate(pool_idx[take])
-                    keep = np.ones(pool_idx.size, bool)
-                    keep[take] = False
-                    pool_idx, pool_bound = pool_idx[keep], pool_bound[keep]
-                    fresh = False
-                else:
-                    take = order[ptr:ptr + _STAGE2_CHUNK]
-                    take = take[bound[take] <= lim]
-                    ptr = ptr + _STAGE2_CHUNK if len(take) == _STAGE2_CHUNK else len(order)
-                    kept, b2 = self._stage2(lam, vec, take, lb1[take], ub1[take], lim)
-                    pool_idx = np.concatenate([pool_idx, kept])
-                    pool_bound = np.concatenate([pool_bound, b2])
-                    fresh = True
+        # best first, but after every stage-2 chunk the most promising candidates are evaluated exactly,
+        # so that the limit tightens before more stage-2 work is done
+        order = _ascending(bound, cand)
+        ptr = 0
+        pool_idx, pool_bound = np.zeros(0, np.int64), np.zeros(0)
+        fresh = False
+        while True:
+            lim = limit()
+            if ptr >= len(order) and ptr < len(cand):       # past the sorted prefix: sort the rest
+                cand = cand[bound[cand] <= lim]
+                order = np.concatenate([order[:ptr], _ascending(bound, np.setdiff1d(cand, order[:ptr]))])
+            t1 = bound[order[ptr]] if ptr < len(order) else np.inf
+            t2 = pool_bound.min() if pool_idx.size else np.inf
+            if min(t1, t2) > lim or (ptr >= len(order) and pool_idx.size == 0):
+                break
+            if t2 <= lim and (t2 <= t1 or fresh):
+                take = np.argpartition(pool_bound, 15)[:16] if pool_idx.size > 16 else np.arange(pool_idx.size)
+                take = take[pool_bound[take] <= lim]
+                evaluate(pool_idx[take])
+                keep = np.ones(pool_idx.size, bool)
+                keep[take] = False
+                pool_idx, pool_bound = pool_idx[keep], pool_bound[keep]
+                fresh = False
+            else:
+                take = order[ptr:ptr + _STAGE2_CHUNK]
+                take = take[bound[take] <= lim]
+                ptr = ptr + _STAGE2_CHUNK if len(take) == _STAGE2_CHUNK else len(order)
+                kept, b2 = refine(take, lim)
+                pool_idx = np.concatenate([pool_idx, kept])
+                pool_bound = np.concatenate([pool_bound, b2])
+                fresh = True
 
         idx = np.concatenate(found["idx"])
         rank = np.concatenate(found["rank"])
