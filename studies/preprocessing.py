@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from gfid_moo.cli import PAPER_TABLE_1, Progress
+from gfid_moo.atomic import write_text_atomic
 from gfid_moo.data.files import write_table
 from gfid_moo.data.simulation import random_test_path, simulate_pid
 from gfid_moo.greybox.regressor import regressor_blocks
@@ -29,6 +30,8 @@ from gfid_moo.identification.design import greedy_d_optimal, random_subset
 from gfid_moo.identification.least_squares import fit_constants
 from gfid_moo.identification.reduction import reduce_training_set
 from gfid_moo.robots import load_robot
+from gfid_moo.study.analysis import write_frame
+from gfid_moo.study.figures import save_figure
 
 RESULTS = Path(__file__).resolve().parents[1] / "results" / "preprocessing"
 
@@ -36,13 +39,6 @@ RESULTS = Path(__file__).resolve().parents[1] / "results" / "preprocessing"
 def relative_rms_error(predicted: np.ndarray, measured: np.ndarray) -> np.ndarray:
     """rms(e_j) / rms(tau_j) per joint."""
     return np.sqrt(np.mean((predicted - measured) ** 2, axis=0) / np.mean(measured**2, axis=0))
-
-
-def write_frame(frame: pd.DataFrame, stem: Path) -> None:
-    write_table(frame.reset_index(), stem.with_suffix(".csv"))
-    tmp = stem.with_suffix(".md.tmp")
-    tmp.write_text(frame.to_markdown(floatfmt=".6g") + "\n")
-    tmp.replace(stem.with_suffix(".md"))
 
 
 def log(message: str) -> None:
@@ -102,9 +98,7 @@ def plot_history(history: pd.DataFrame, sn: float, path: Path) -> None:
     ax_sigma.legend()
     fig.suptitle("Greedy SVD reduction of the SCARA training set (section 4)")
     fig.tight_layout()
-    fig.savefig(path.with_suffix(".tmp.png"), dpi=120)
-    plt.close(fig)
-    path.with_suffix(".tmp.png").replace(path)
+    save_figure(fig, path)
 
 
 def plot_errors(frame: pd.DataFrame, path: Path) -> None:
@@ -115,9 +109,7 @@ def plot_errors(frame: pd.DataFrame, path: Path) -> None:
     ax.set_xticklabels([f"joint {j + 1}" for j in range(errors.shape[1])], rotation=0)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path.with_suffix(".tmp.png"), dpi=120)
-    plt.close(fig)
-    path.with_suffix(".tmp.png").replace(path)
+    save_figure(fig, path)
 
 
 def main(argv=None) -> int:
@@ -141,7 +133,7 @@ def main(argv=None) -> int:
 
     log("constant model by SVD least squares (Table 1)")
     table = table_1(data, ["scara_paper", "scara_coriolis", "scara_lagrangian"])
-    write_frame(table, args.out / "table1")
+    write_frame(table, args.out / "table1", index=True)
 
     structure = load_structure("scara_paper", robot.n_joints)
     log(f"reducing the training set (S_n = {args.sn}, tol = {args.tol})")
@@ -155,7 +147,7 @@ def main(argv=None) -> int:
 
     log("baselines on the random test path")
     errors = baselines(robot, data, test, structure, n_selected, reduction, args.seed)
-    write_frame(errors, args.out / "baselines")
+    write_frame(errors, args.out / "baselines", index=True)
     plot_errors(errors, args.out / "test_errors.png")
 
     summary = {
@@ -167,9 +159,7 @@ def main(argv=None) -> int:
                       "sn": args.sn, "tol": args.tol},
         "study_seconds": round(time.perf_counter() - started, 1),
     }
-    tmp = args.out / "summary.json.tmp"
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    tmp.replace(args.out / "summary.json")
+    write_text_atomic(args.out / "summary.json", json.dumps(summary, indent=2) + "\n")
     print(table.to_string(float_format=lambda v: f"{v:.5g}"))
     print(errors.to_string(float_format=lambda v: f"{v:.3g}"))
     print(json.dumps(summary, indent=2))

@@ -1,14 +1,13 @@
 """Joint data files: CSV or Parquet with columns t, q1..qp, dq1..dqp, [ddq1..ddqp], tau1..taup."""
 from __future__ import annotations
 
-import os
 import re
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from gfid_moo.atomic import atomic_path
 from gfid_moo.data.derivatives import filter_and_differentiate
 from gfid_moo.data.joint_data import DataError, JointData
 
@@ -116,18 +115,11 @@ def write_table(frame: pd.DataFrame, path) -> Path:
     """Write CSV or Parquet atomically: a crash never leaves a half-written file."""
     path = Path(path)
     kind = _format(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         if kind == "csv":
             frame.to_csv(tmp, index=False, float_format="%.17g")
         else:
             frame.to_parquet(tmp, index=False)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return path
 
 

@@ -2,12 +2,11 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from gfid_moo.atomic import write_text_atomic
 from gfid_moo.fuzzy import TSKLayout, TSKPopulation
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel
 from gfid_moo.greybox.structure import GreyBoxStructure, StructureError
@@ -124,14 +123,7 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
 
 def save_model(model: FuzzyGreyBoxModel, path, meta: dict | None = None) -> Path:
     """Write atomically, so an interrupted save never leaves a half-written model."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as handle:
-        json.dump(model_to_dict(model, meta), handle, indent=2)
-        handle.write("\n")
-    os.replace(tmp, path)
-    return path
+    return write_text_atomic(path, json.dumps(model_to_dict(model, meta), indent=2) + "\n")
 
 
 def load_model(path) -> FuzzyGreyBoxModel:

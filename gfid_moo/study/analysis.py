@@ -9,8 +9,6 @@ nothing. Computed with pymoo.indicators.hv.HV on the normalised fronts.
 from __future__ import annotations
 
 import itertools
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,6 +17,7 @@ import pandas as pd
 from pymoo.indicators.hv import HV
 from scipy import stats
 
+from gfid_moo.atomic import write_text_atomic
 from gfid_moo.study.definition import StudyDefinition
 from gfid_moo.study.runner import RunFileError, read_run, run_path, timing_path
 
@@ -362,20 +361,6 @@ def paper_table_3(model: dict) -> pd.DataFrame:
 
 
 # ---- writing ---------------------------------------------------------------------------------
-def write_text_atomic(path, text: str) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
-
-
 def write_frame(frame: pd.DataFrame, stem, index: bool = False, title: str | None = None) -> None:
     """stem.csv and stem.md, each atomically."""
     stem = Path(stem)

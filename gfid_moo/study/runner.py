@@ -13,7 +13,6 @@ import os
 import platform
 import socket
 import sys
-import tempfile
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -22,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from pymoo.core.problem import Problem
 
+from gfid_moo.atomic import write_text_atomic
 from gfid_moo.study.definition import PYMOO_PREFIX, ProblemRef, RunSpec, StudyDefinition, load_study
 
 RUN_FORMAT = "gfid_moo.study_run/1"
@@ -149,20 +149,7 @@ def timing_path(out, spec: RunSpec) -> Path:
 
 def write_json_atomic(path, content: dict) -> Path:
     """Temp file in the same folder, fsync, os.replace: readers see the old file or the whole new one."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=True) + "\n"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return write_text_atomic(path, json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=True) + "\n")
 
 
 def read_run(path) -> dict:
