@@ -11,8 +11,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+from pymoo.optimize import minimize
 from threadpoolctl import threadpool_limits
 
+from gfid_moo.algorithms.factory import make_algorithm
 from gfid_moo.identification.fuzzy_identification import identify
 from gfid_moo.problems.definition import ProblemDefinition
 
@@ -52,10 +54,12 @@ def main() -> None:
             print(f"\n{name}: built in {time.perf_counter() - start:.1f} s, {problem.consequents} consequents, "
                   f"{problem.encoding} encoding, {problem.n_var} variables, "
                   f"training on {built.training.n_samples} of {built.data.n_samples} samples")
-            X = random_population(problem, args.pop, rng)
-            vectorised, looped, same = evaluations_per_second(problem, X, args.repeats)
-            print(f"  evaluations/s (population {args.pop}): vectorised {vectorised:,.0f}, "
-                  f"per-individual loop {looped:,.0f}, ratio {vectorised / looped:.1f}x, identical results: {same}")
+            evolved = minimize(problem, make_algorithm("nsga2", problem, args.pop), ("n_evals", 3000), seed=1).pop
+            for what, X in (("random", random_population(problem, args.pop, rng)),
+                            ("evolved (NSGA-II after 3000 evaluations)", evolved.get("X"))):
+                vectorised, looped, same = evaluations_per_second(problem, X, args.repeats)
+                print(f"  evaluations/s, {what} population of {len(X)}: vectorised {vectorised:,.0f}, "
+                      f"per-individual loop {looped:,.0f}, ratio {vectorised / looped:.1f}x, identical: {same}")
             result = identify(problem, "nsga2", seed=0, n_evals=args.evals, pop_size=args.pop)
             print(f"  NSGA-II, {result.n_eval} evaluations: {result.seconds:.1f} s wall, "
                   f"front of {len(result.F)}, chosen F = {np.round(result.F[result.chosen], 4).tolist()}")
