@@ -23,9 +23,9 @@ def _format(path: Path) -> str:
 
 
 def _read_table(path: Path) -> pd.DataFrame:
+    kind = _format(path)
     if not path.exists():
         raise DataError(f"{path}: no such file")
-    kind = _format(path)
     try:
         frame = pd.read_csv(path) if kind == "csv" else pd.read_parquet(path)
     except Exception as err:  # pandas/pyarrow raise many types for corrupt files
@@ -58,23 +58,27 @@ def _numeric_column(frame: pd.DataFrame, column: str, path: Path) -> np.ndarray:
     bad = ~np.isfinite(values)
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
-        raise DataError(f"{path}: column {column!r} row {row}: {frame[column].iloc[row]!r} is not a finite number")
+        raise DataError(f"{path}: column {column!r} row {row}: '{frame[column].iloc[row]}' is not a finite number")
     return values
 
 
-def _check_time(t_s: np.ndarray, path: Path) -> None:
+def _check_time(t_s: np.ndarray, path: Path, uniform: bool) -> None:
+    """Time must increase; uniform sampling is needed only to estimate accelerations."""
     if len(t_s) < 2:
         return
     steps = np.diff(t_s)
     if (steps <= 0).any():
         row = int(np.flatnonzero(steps <= 0)[0]) + 1
-        raise DataError(f"{path}: column 't' row {row}: time does not increase ({t_s[row - 1]!r} -> {t_s[row]!r})")
+        raise DataError(f"{path}: column 't' row {row}: time does not increase ({t_s[row - 1]} -> {t_s[row]})")
+    if not uniform:
+        return
     dt = np.median(steps)
     off = np.abs(steps - dt) > UNIFORM_RTOL * dt
     if off.any():
         row = int(np.flatnonzero(off)[0]) + 1
         raise DataError(
-            f"{path}: column 't' row {row}: non-uniform sampling (step {steps[row - 1]!r} s, median {dt!r} s)"
+            f"{path}: column 't' row {row}: non-uniform sampling (step {steps[row - 1]:.6g} s, median {dt:.6g} s); "
+            "accelerations can only be estimated from uniformly sampled data (or give ddq1..ddqp)"
         )
 
 
@@ -88,7 +92,7 @@ def read_joint_data(path, n_joints: int | None = None) -> JointData:
     if n_joints is not None and p != n_joints:
         raise DataError(f"{path}: the file has {p} joints, expected {n_joints}")
     t_s = _numeric_column(frame, "t", path)
-    _check_time(t_s, path)
+    _check_time(t_s, path, uniform="ddq1" not in frame.columns)
     signal = {
         prefix: np.column_stack([_numeric_column(frame, f"{prefix}{i}", path) for i in range(1, p + 1)])
         for prefix in ("q", "dq", "tau") + (("ddq",) if "ddq1" in frame.columns else ())
