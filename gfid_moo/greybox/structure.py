@@ -11,9 +11,10 @@ above 9 are written with underscores: D_1_10_2.
 from __future__ import annotations
 
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+
+from gfid_moo.toml_file import read_toml
 
 KINDS = ("inertia", "velocity", "gravity", "friction")
 # independent: the paper's D_ijk of eq. (1); christoffel: C qd = Hdot qd - 1/2 grad_q(qd' H qd) from H(q).
@@ -123,12 +124,7 @@ class GreyBoxStructure:
 
     @classmethod
     def from_toml(cls, path) -> "GreyBoxStructure":
-        path = Path(path)
-        try:
-            spec = tomllib.loads(path.read_text())
-        except (OSError, tomllib.TOMLDecodeError) as err:
-            raise StructureError(f"{path}: cannot read structure file: {err}") from err
-        return cls.from_spec(spec, source=str(path))
+        return cls.from_spec(read_toml(path, StructureError, "structure"), source=str(path))
 
     @classmethod
     def from_spec(cls, spec: dict, source: str = "<spec>") -> "GreyBoxStructure":

@@ -1,7 +1,6 @@
 """Problem definitions (TOML files in problems/): data, structure, reduction, FLS limits, encoding, mode."""
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,6 +13,7 @@ from gfid_moo.greybox.regressor import regressor_blocks
 from gfid_moo.greybox.structure import GreyBoxStructure, load_structure
 from gfid_moo.identification.least_squares import ConstantModel, fit_constants
 from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem
+from gfid_moo.toml_file import read_toml
 
 SCHEMA = {
     "label": str,
@@ -86,12 +86,7 @@ class ProblemDefinition:
     @classmethod
     def from_toml(cls, path) -> "ProblemDefinition":
         path = Path(path)
-        try:
-            spec = tomllib.loads(path.read_text())
-        except OSError as err:
-            raise ProblemFileError(f"{path}: cannot read problem file: {err}") from err
-        except tomllib.TOMLDecodeError as err:
-            raise ProblemFileError(f"{path}: not valid TOML: {err}") from err
+        spec = read_toml(path, ProblemFileError, "problem")
         _check(spec, SCHEMA, str(path))
         data, fuzzy = spec.get("data", {}), spec.get("fuzzy", {})
         encoding, ident, reduction = spec.get("encoding", {}), spec.get("identification", {}), spec.get("reduction", {})

@@ -14,11 +14,11 @@
 from __future__ import annotations
 
 import hashlib
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from gfid_moo.algorithms.factory import ALGORITHMS
+from gfid_moo.toml_file import read_toml
 
 PYMOO_PREFIX = "pymoo:"
 KEYS = {"label": str, "problems": list, "algorithms": list, "seeds": (int, list), "n_evals": (int, dict),
@@ -83,13 +83,7 @@ class StudyDefinition:
     @classmethod
     def from_toml(cls, path, quick: bool = False) -> "StudyDefinition":
         path = Path(path)
-        try:
-            spec = tomllib.loads(path.read_text())
-        except OSError as err:
-            raise StudyFileError(f"{path}: cannot read study file: {err}") from err
-        except tomllib.TOMLDecodeError as err:
-            raise StudyFileError(f"{path}: not valid TOML: {err}") from err
-        return cls.from_dict(spec, source=path, quick=quick)
+        return cls.from_dict(read_toml(path, StudyFileError, "study"), source=path, quick=quick)
 
     @classmethod
     def from_dict(cls, spec: dict, source="<dict>", quick: bool = False) -> "StudyDefinition":
