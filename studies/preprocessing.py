@@ -27,18 +27,13 @@ from gfid_moo.greybox.regressor import regressor_blocks
 from gfid_moo.greybox.structure import load_structure
 from gfid_moo.identification.base_parameters import fit_base_parameters
 from gfid_moo.identification.design import greedy_d_optimal, random_subset
-from gfid_moo.identification.least_squares import fit_constants
+from gfid_moo.identification.least_squares import fit_constants, relative_rms_error
 from gfid_moo.identification.reduction import reduce_training_set
 from gfid_moo.robots import load_robot
 from gfid_moo.study.analysis import write_frame
 from gfid_moo.study.figures import save_figure
 
 RESULTS = Path(__file__).resolve().parents[1] / "results" / "preprocessing"
-
-
-def relative_rms_error(predicted: np.ndarray, measured: np.ndarray) -> np.ndarray:
-    """rms(e_j) / rms(tau_j) per joint."""
-    return np.sqrt(np.mean((predicted - measured) ** 2, axis=0) / np.mean(measured**2, axis=0))
 
 
 def log(message: str) -> None:

@@ -23,6 +23,7 @@ import pinocchio as pin
 from scipy.linalg import qr, solve_triangular
 
 from gfid_moo.data.joint_data import DataError, JointData
+from gfid_moo.identification.least_squares import relative_rms_error  # noqa: F401 (part of this module's API)
 from gfid_moo.robots.robot import Robot
 
 INERTIAL_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
@@ -146,7 +147,3 @@ def fit_base_parameters(robot: Robot, data: JointData, *, rtol: float = DEFAULT_
     return model
 
 
-def relative_rms_error(predicted, measured) -> np.ndarray:
-    """(p,) rms(e_j) / rms(tau_j) per joint."""
-    predicted, measured = np.asarray(predicted), np.asarray(measured)
-    return np.sqrt(np.mean((predicted - measured) ** 2, axis=0) / np.mean(measured**2, axis=0))

@@ -9,7 +9,8 @@ import numpy as np
 from scipy.linalg import solve_triangular
 from threadpoolctl import threadpool_limits
 
-from gfid_moo.identification.reduction import check_blocks, column_rms
+from gfid_moo.identification.least_squares import column_rms
+from gfid_moo.identification.reduction import check_blocks
 
 DEFAULT_RIDGE = 1e-8
 """Start matrix of the greedy D-optimal design: ridge * (mean diagonal of one block's Gram) * I."""

@@ -51,9 +51,14 @@ def condition_number(s: np.ndarray) -> float:
 
 
 def column_rms(blocks: np.ndarray) -> np.ndarray:
-    """RMS of each column of the stacked matrix; zero columns get scale 1."""
-    rms = np.sqrt(np.einsum("kpn,kpn->n", blocks, blocks) / (blocks.shape[0] * blocks.shape[1]))
-    return np.where(rms > 0, rms, 1.0)
+    """RMS of each column of the stacked matrix over all K*p rows, shape (n,)."""
+    return np.sqrt(np.einsum("kpn,kpn->n", blocks, blocks) / (blocks.shape[0] * blocks.shape[1]))
+
+
+def relative_rms_error(predicted, measured) -> np.ndarray:
+    """rms(e_j) / rms(tau_j) per joint: (..., p) for predicted (..., K, p), measured (K, p)."""
+    predicted, measured = np.asarray(predicted), np.asarray(measured)
+    return np.sqrt(np.mean((predicted - measured) ** 2, axis=-2) / np.mean(measured**2, axis=0))
 
 
 def _triangular_factor(blocks: np.ndarray, targets: np.ndarray, scale: np.ndarray):
@@ -87,7 +92,8 @@ def solve_blocks(blocks: np.ndarray, targets: np.ndarray, scale_columns: bool = 
     k, p, n = blocks.shape
     if k * p < n:
         raise DataError(f"{k} samples x {p} joints = {k * p} equations for {n} unknowns: need at least {n}")
-    scale = column_rms(blocks) if scale_columns else np.ones(n)
+    rms = column_rms(blocks)
+    scale = np.where(rms > 0, rms, 1.0) if scale_columns else np.ones(n)
     r, qtb = _triangular_factor(blocks, targets, scale)
     u, s, vt = np.linalg.svd(r, full_matrices=False)
     keep = s > rcond * s[0]

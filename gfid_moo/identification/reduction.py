@@ -30,6 +30,8 @@ from typing import Sequence
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from gfid_moo.identification.least_squares import column_rms
+
 RANK_RTOL = 1e-6
 """A singular value below RANK_RTOL * sigma_1 counts as zero (Gram eigenvalue below RANK_RTOL**2 * lambda_1)."""
 TIE_RTOL = 1e-12
@@ -150,11 +152,6 @@ def _check_settings(k, sn, tol, max_blocks, method, scale_columns):
 
 
 # ----------------------------------------------------------------------------------------- small helpers
-
-def column_rms(blocks: np.ndarray) -> np.ndarray:
-    """RMS of every column over all K*p rows, shape (n,)."""
-    return np.sqrt(np.mean(np.square(blocks), axis=(0, 1)))
-
 
 def _rank_and_kappa(lam: np.ndarray):
     """Eigenvalues (m, n) ascending of Gram matrices -> numerical rank and lambda_max / lambda_r."""

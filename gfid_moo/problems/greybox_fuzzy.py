@@ -9,6 +9,7 @@ from pymoo.core.problem import Problem
 from gfid_moo.coding.gray import GrayCodec
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.fuzzy import TSKPopulation, decode, decode_premise
+from gfid_moo.identification.least_squares import relative_rms_error
 from gfid_moo.greybox.fuzzy_model import (
     FuzzyGreyBoxLayout, FuzzyGreyBoxModel, LeastSquaresFit, Workspace, predict_population,
 )
@@ -29,7 +30,7 @@ def paper_error(tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
 
 def relative_rms_percent(tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
     """100 rms(e_j) / rms(tau_j) per joint, (..., p)."""
-    return 100.0 * np.sqrt(np.mean((tau - measured) ** 2, axis=-2) / np.mean(measured**2, axis=0))
+    return 100.0 * relative_rms_error(tau, measured)
 
 
 class Decoded(NamedTuple):
