@@ -41,8 +41,11 @@ _LAM_RTOL = RANK_RTOL**2
 _EPS = np.finfo(float).eps
 _EXACT_CHUNK = 2048
 _STAGE2_ITERATIONS = 1
+_FIRST_CHUNK = 256                  # chunks taken from the stage-1 order grow from this to _STAGE2_CHUNK
 _STAGE2_CHUNK = 1024
-_STAGE1_WIDTH = 3                   # stage-1 Ritz pairs among the 3 lowest / highest eigenvectors
+_SOURCE_CAP = 4096
+_EXACT_BATCH = 16
+_EXACT_CAP = 64
 
 HISTORY_DTYPE = np.dtype(
     [("n_blocks", np.int64), ("cond", float), ("sigma_max", float), ("sigma_min", float), ("rank", np.int64)]
@@ -300,6 +303,55 @@ def _davidson_step(lam, w, x, bx, theta, low, fixed):
     return np.where(better, mu, theta), x, bx
 
 
+def _top_vector3(h):
+    """Unit eigenvector (3, m) of the largest eigenvalue of symmetric 3 x 3 matrices h (3, 3, m), closed form
+    (trigonometric eigenvalue, cross product of two rows of h - theta I); any unit vector where degenerate."""
+    q = (h[0, 0] + h[1, 1] + h[2, 2]) / 3
+    off = h[0, 1] ** 2 + h[0, 2] ** 2 + h[1, 2] ** 2
+    scale = np.sqrt(((h[0, 0] - q) ** 2 + (h[1, 1] - q) ** 2 + (h[2, 2] - q) ** 2 + 2 * off) / 6)
+    safe = np.where(scale > 0, scale, 1.0)
+    b = (h - q * np.eye(3)[:, :, None]) / safe
+    det = (b[0, 0] * (b[1, 1] * b[2, 2] - b[1, 2] ** 2) - b[0, 1] * (b[0, 1] * b[2, 2] - b[1, 2] * b[0, 2])
+           + b[0, 2] * (b[0, 1] * b[1, 2] - b[1, 1] * b[0, 2]))
+    theta = q + 2 * scale * np.cos(np.arccos(np.clip(det / 2, -1.0, 1.0)) / 3)
+    r = h - theta * np.eye(3)[:, :, None]
+    best = np.zeros((3, h.shape[2]))
+    best[0] = 1.0
+    norm_best = np.zeros(h.shape[2])
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        c = np.cross(r[i], r[j], axis=0)
+        norm = np.sqrt(np.einsum("aj,aj->j", c, c))
+        better = norm > norm_best
+        best = np.where(better, c / np.where(norm > 0, norm, 1.0), best)
+        norm_best = np.maximum(norm, norm_best)
+    return best
+
+
+def _corrected(theta, xk, w, lam_known, lam_rest, aat, low):
+    """Extreme Ritz value on span{x, t}, t = A^T A x, for x = sum_k xk_k v_k (unit, R(x) = theta) on known
+    eigenvectors v_k of G with w_k = A v_k, shape (a, p, K): a bound on lambda'_min (low) or lambda'_max.
+
+    t enters through v_k . t = w_k . z (z = A x) and |t|^2 = z^T A A^T z; t^T G t is bounded by lam_rest
+    (above for low, below otherwise) on the part of t outside the known eigenvectors, which keeps the value
+    on the safe side (an extreme eigenvalue of a 2 x 2 matrix is monotone in its diagonal)."""
+    z = np.einsum("apj,aj->pj", w, xk)
+    aatz = np.einsum("pqj,qj->pj", aat, z)
+    t2 = np.einsum("pj,pj->j", z, aatz)
+    s = np.einsum("pj,pj->j", z, z)                        # x . t
+    c = np.einsum("apj,pj->aj", w, z)
+    h12 = np.einsum("a,aj,aj->j", lam_known, xk, c) + t2   # x^T G' t
+    c *= c
+    outside = np.maximum(t2 - c.sum(axis=0), 0.0)
+    h22 = np.einsum("a,aj->j", lam_known, c) + lam_rest * outside + np.einsum("pj,pj->j", aatz, aatz)
+    nt2 = t2 - s * s                                       # |t - (x . t) x|^2
+    ok = nt2 > 1e-3 * t2
+    safe = np.where(ok, nt2, 1.0)
+    value = (_pair_min if low else _pair_max)(
+        theta, (h12 - s * theta) / np.sqrt(safe), (h22 - 2 * s * h12 + s * s * theta) / safe)
+    better = ok & ((value < theta) if low else (value > theta))
+    return np.where(better, value, theta)
+
+
 class _Scan:
     """Step 4 by branch and bound; selects exactly what `_ExactScan` selects.
 
@@ -322,28 +374,64 @@ class _Scan:
         self.position = position
         # lambda'_max >= sigma_max(A_j)^2 since G is positive semidefinite
         self.block_top = _block_spectra(blocks_s)[:, -1] if block_top is None else block_top
+        self.aat = np.ascontiguousarray(np.einsum("jpn,jqn->pqj", blocks_s, blocks_s))   # A_j A_j^T, (p, p, K)
         self.n_exact = 0
         lo = [c for c in ((0, 1), (1, 2), (0, 2)) if max(c) < n] or [(0,)]
         self.starts = [s for c in lo for s in ((c, True), (tuple(n - 1 - i for i in c), False))]
 
     def _stage1(self, lam, vec):
-        """Bounds for all candidates: Ritz values on pairs of the q lowest and the q highest eigenvectors."""
+        """Bounds for all candidates: the Ritz value on the 2 lowest eigenvectors of G bounds lambda'_min,
+        the Rayleigh quotients of the 3 highest and sigma_max(A_j)^2 bound lambda'_max. The projections
+        w_k = A_j v_k (k in self.known) are kept for `_stage1b`."""
         n = lam.size
         k, p = self.blocks_s.shape[:2]
-        q = min(_STAGE1_WIDTH, n)
-        cols = list(range(q)) + list(range(n - q, n))
-        w = (np.ascontiguousarray(vec[:, cols].T) @ self.xf).reshape(2 * q, p, k)
-        d = np.einsum("apj,apj->aj", w, w)
-        d += lam[cols, None]
-        ub = d[:q].min(axis=0)
-        lb = d[q:].max(axis=0)
-        for a in range(q):
-            for b in range(a + 1, q):
-                off = np.einsum("pj,pj->j", w[a], w[b])
-                np.minimum(ub, _pair_min(d[a], off, d[b]), out=ub)
-                off = np.einsum("pj,pj->j", w[q + a], w[q + b])
-                np.maximum(lb, _pair_max(d[q + a], off, d[q + b]), out=lb)
+        self.known = sorted({0, 1, n - 3, n - 2, n - 1} & set(range(n)))
+        self.at = {c: i for i, c in enumerate(self.known)}
+        self.w = (np.ascontiguousarray(vec[:, self.known].T) @ self.xf).reshape(len(self.known), p, k)
+        self.d = np.einsum("apj,apj->aj", self.w, self.w)
+        self.d += lam[self.known, None]
+        lb = np.maximum(self.d[[self.at[c] for c in range(max(n - 3, 0), n)]].max(axis=0), self.block_top)
+        if n == 1:
+            return lb, self.d[0].copy()
+        a, b = self.at[0], self.at[1]
+        ub = _pair_min(self.d[a], np.einsum("pj,pj->j", self.w[a], self.w[b]), self.d[b])
         return lb, ub
+
+    def _stage1b(self, lam, idx, lb, ub, lim):
+        """Candidates of `idx` whose bound stays <= lim, with their (lb, ub): `_corrected` Ritz values from x
+        on the 2 lowest eigenvectors (lambda'_min) and on the best pair among the 3 highest (lambda'_max)."""
+        n = lam.size
+        if n < 3:
+            return idx, lb, ub
+        w, d, at = self.w[:, :, idx], self.d[:, idx], self.at
+        aat = self.aat[:, :, idx]
+        lam_known = lam[self.known]
+        rest = lam[[c for c in range(n) if c not in at]]
+
+        def pair(a, b, low):
+            off = np.einsum("pj,pj->j", w[at[a]], w[at[b]])
+            theta = (_pair_min if low else _pair_max)(d[at[a]], off, d[at[b]])
+            xk = np.zeros((len(at), len(idx)))
+            xk[at[a]], xk[at[b]] = _pair_vector(d[at[a]], off, d[at[b]], theta)
+            return theta, xk
+
+        theta, xk = pair(0, 1, True)
+        ub = np.minimum(ub, _corrected(theta, xk, w, lam_known, rest.max() if rest.size else 0.0, aat, True))
+        keep = _ratio(lb, ub) <= lim
+        idx, w, d, aat, lb, ub = idx[keep], w[:, :, keep], d[:, keep], aat[:, :, keep], lb[keep], ub[keep]
+        top = [at[c] for c in (n - 3, n - 2, n - 1)]
+        h = np.empty((3, 3, len(idx)))
+        for i, a in enumerate(top):
+            h[i, i] = d[a]
+            for j in range(i):
+                h[i, j] = h[j, i] = np.einsum("pj,pj->j", w[a], w[top[j]])
+        y = _top_vector3(h)
+        theta = np.einsum("aj,abj,bj->j", y, h, y)
+        xk = np.zeros((len(at), len(idx)))
+        xk[top] = y
+        lb = np.maximum(lb, _corrected(theta, xk, w, lam_known, rest.min() if rest.size else 0.0, aat, False))
+        keep = _ratio(lb, ub) <= lim
+        return idx[keep], lb[keep], ub[keep]
 
     def _stage2(self, lam, vec, idx, lb, ub, lim):
         """Candidates of `idx` whose bound stays <= lim, with that bound; starts are tried in turn and a
@@ -470,28 +558,32 @@ class _Scan:
         # rank of any candidate <= rank(G) + p; counting G's eigenvalues with a looser threshold keeps this
         # bound safe when one of them lies near the rank threshold
         r_max = min(n, int(np.count_nonzero(lam > 1e-2 * _LAM_RTOL * lam[-1])) + self.blocks_s.shape[1])
-        full = r == n
-        if full:
+        if r == n:
             lb1, ub1 = self._stage1(lam, vec)
-            np.maximum(lb1, self.block_top, out=lb1)
             bound = _ratio(lb1, ub1)
 
-            def refine(take, lim):
+            def corrected(take, lim):
+                take, lb1[take], ub1[take] = self._stage1b(lam, take, lb1[take], ub1[take], lim)
+                return take, _ratio(lb1[take], ub1[take])
+
+            def davidson(take, lim):
                 return self._stage2(lam, vec, take, lb1[take], ub1[take], lim)
+
+            levels = [corrected, davidson]
         else:
             lb1, bound = self._rank_deficient_bounds(lam, vec, r, r_max)
-            sharp = r_max == r + self.blocks_s.shape[1] or r_max == n   # N' as in the stage-2 argument
 
-            def refine(take, lim):
-                if not sharp:
-                    return take, bound[take]
+            def rank_deficient(take, lim):
                 return self._rank_deficient_stage2(lam, vec, take, lb1[take], r, lim)
+
+            # the stage-2 argument needs N' = null(G) & null(A_j), i.e. rank r + p or n
+            levels = [rank_deficient] if r_max == r + self.blocks_s.shape[1] or r_max == n else []
 
         found = {"idx": [], "rank": [], "kappa": [], "best": np.inf, "rank_best": -1}
 
-        def evaluate(idx):
+        def evaluate(idx, lim=None):
             if idx.size == 0:
-                return
+                return idx, None
             rk, kp = _evaluate(gram, self.blocks_s, idx)
             self.n_exact += len(idx)
             found["idx"].append(idx)
@@ -502,6 +594,7 @@ class _Scan:
                 found["rank_best"], found["best"] = top, kp[rk == top].min()
             elif top == found["rank_best"]:
                 found["best"] = min(found["best"], kp[rk == top].min())
+            return idx, None
 
         def limit():
             # a candidate whose bound exceeds this cannot reach kappa <= best (1 + TIE_RTOL); no pruning
@@ -511,44 +604,48 @@ class _Scan:
                 return np.inf
             return found["best"] * (1 + TIE_RTOL) / (1 - margin)
 
-        todo = available.copy()
-        pending = np.flatnonzero(todo)
-        seed = pending[np.argpartition(bound[pending], 7)[:8]] if pending.size > 8 else pending
-        evaluate(seed)
-        todo[seed] = False
-        cand = np.flatnonzero(todo & (bound <= limit()))
-
-        # best first, but after every stage-2 chunk the most promising candidates are evaluated exactly,
-        # so that the limit tightens before more stage-2 work is done
+        # best first over the levels: always process the candidates with the lowest bound at any level (the
+        # deepest level on ties), so nothing whose bound exceeds the best value is refined or evaluated,
+        # except for the batching
+        steps = levels + [evaluate]
+        batches = [_FIRST_CHUNK] * len(levels) + [_EXACT_BATCH]      # each doubles when used, up to its cap
+        caps = [_STAGE2_CHUNK] * len(levels) + [_EXACT_CAP]
+        pools = [None] + [(np.zeros(0, np.int64), np.zeros(0)) for _ in levels]   # pools[s] waits for steps[s]
+        cand = np.flatnonzero(available)
         order = _ascending(bound, cand)
         ptr = 0
-        pool_idx, pool_bound = np.zeros(0, np.int64), np.zeros(0)
-        fresh = False
         while True:
             lim = limit()
             if ptr >= len(order) and ptr < len(cand):       # past the sorted prefix: sort the rest
                 cand = cand[bound[cand] <= lim]
-                order = np.concatenate([order[:ptr], _ascending(bound, np.setdiff1d(cand, order[:ptr]))])
-            t1 = bound[order[ptr]] if ptr < len(order) else np.inf
-            t2 = pool_bound.min() if pool_idx.size else np.inf
-            if min(t1, t2) > lim or (ptr >= len(order) and pool_idx.size == 0):
+                seen = np.zeros(bound.size, bool)
+                seen[order[:ptr]] = True
+                order = np.concatenate([order[:ptr], _ascending(bound, cand[~seen[cand]])])
+            heads = [bound[order[ptr]] if ptr < len(order) else np.inf]
+            heads += [pool[1].min() if pool[1].size else np.inf for pool in pools[1:]]
+            h = min(heads)
+            if h > lim or h == np.inf:
                 break
-            if t2 <= lim and (t2 <= t1 or fresh):
-                take = np.argpartition(pool_bound, 15)[:16] if pool_idx.size > 16 else np.arange(pool_idx.size)
-                take = take[pool_bound[take] <= lim]
-                evaluate(pool_idx[take])
-                keep = np.ones(pool_idx.size, bool)
-                keep[take] = False
-                pool_idx, pool_bound = pool_idx[keep], pool_bound[keep]
-                fresh = False
-            else:
-                take = order[ptr:ptr + _STAGE2_CHUNK]
+            level = max(i for i, v in enumerate(heads) if v == h)
+            if level == 0:
+                take = order[ptr:ptr + batches[0]]
                 take = take[bound[take] <= lim]
-                ptr = ptr + _STAGE2_CHUNK if len(take) == _STAGE2_CHUNK else len(order)
-                kept, b2 = refine(take, lim)
-                pool_idx = np.concatenate([pool_idx, kept])
-                pool_bound = np.concatenate([pool_bound, b2])
-                fresh = True
+                ptr = ptr + batches[0] if len(take) == batches[0] else len(order)
+                batches[0] = min(2 * batches[0], _SOURCE_CAP)
+            else:
+                idx, b = pools[level]
+                pick = np.argpartition(b, batches[level] - 1)[:batches[level]] if b.size > batches[level] \
+                    else np.arange(b.size)
+                pick = pick[b[pick] <= lim]
+                rest = np.ones(b.size, bool)
+                rest[pick] = False
+                pools[level] = (idx[rest], b[rest])
+                take = idx[pick]
+            batches[level] = min(2 * batches[level], caps[level])
+            kept, b = steps[level](take, lim)
+            if b is not None and kept.size:
+                pools[level + 1] = (np.concatenate([pools[level + 1][0], kept]),
+                                    np.concatenate([pools[level + 1][1], b]))
 
         idx = np.concatenate(found["idx"])
         rank = np.concatenate(found["rank"])
