@@ -23,7 +23,9 @@ exclude, and therefore selects the same blocks (see `_Scan`).
 """
 from __future__ import annotations
 
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -31,6 +33,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from gfid_moo.identification.least_squares import column_rms
+from gfid_moo.identification.reduction_kernels import corrected_bounds, refine, stage1_bounds
 
 RANK_RTOL = 1e-6
 """A singular value below RANK_RTOL * sigma_1 counts as zero (Gram eigenvalue below RANK_RTOL**2 * lambda_1)."""
@@ -40,12 +43,11 @@ TIE_RTOL = 1e-12
 _LAM_RTOL = RANK_RTOL**2
 _EPS = np.finfo(float).eps
 _EXACT_CHUNK = 2048
-_STAGE2_ITERATIONS = 1
-_FIRST_CHUNK = 256                  # chunks taken from the stage-1 order grow from this to _STAGE2_CHUNK
-_STAGE2_CHUNK = 1024
-_SOURCE_CAP = 4096
-_EXACT_BATCH = 16
-_EXACT_CAP = 64
+_STAGE2_ITERATIONS = 3
+_SOURCE_BATCH = (256, 4096)         # first and largest batch taken from the stage-1 order
+_LEVEL_BATCH = (32, 1024)           # ... from the pool of a refinement level
+_EXACT_BATCH = (16, 64)             # ... evaluated exactly
+_SPLIT_MIN = 4096                   # fewer candidates are not split between threads
 
 HISTORY_DTYPE = np.dtype(
     [("n_blocks", np.int64), ("cond", float), ("sigma_max", float), ("sigma_min", float), ("rank", np.int64)]
@@ -154,6 +156,14 @@ def _check_settings(k, sn, tol, max_blocks, method, scale_columns):
     return int(max_blocks)
 
 
+def _check_threads(n_threads):
+    if n_threads is None:
+        return max(1, min(2, os.cpu_count() or 1))
+    if not isinstance(n_threads, (int, np.integer)) or isinstance(n_threads, bool) or n_threads < 1:
+        raise ValueError(f"n_threads must be None or an integer >= 1, got {n_threads!r}")
+    return int(n_threads)
+
+
 # ----------------------------------------------------------------------------------------- small helpers
 
 def _rank_and_kappa(lam: np.ndarray):
@@ -226,7 +236,7 @@ def _ratio(lb, ub):
         return np.where(ub > 0, lb / np.where(ub > 0, ub, 1.0), 0.0)
 
 
-def _ascending(bound, idx, prefix=8192):
+def _ascending(bound, idx, prefix=2048):
     """The `prefix` entries of idx with the smallest bound, sorted by it (all of idx if fewer)."""
     if idx.size > prefix:
         idx = idx[np.argpartition(bound[idx], prefix - 1)[:prefix]]
@@ -303,55 +313,6 @@ def _davidson_step(lam, w, x, bx, theta, low, fixed):
     return np.where(better, mu, theta), x, bx
 
 
-def _top_vector3(h):
-    """Unit eigenvector (3, m) of the largest eigenvalue of symmetric 3 x 3 matrices h (3, 3, m), closed form
-    (trigonometric eigenvalue, cross product of two rows of h - theta I); any unit vector where degenerate."""
-    q = (h[0, 0] + h[1, 1] + h[2, 2]) / 3
-    off = h[0, 1] ** 2 + h[0, 2] ** 2 + h[1, 2] ** 2
-    scale = np.sqrt(((h[0, 0] - q) ** 2 + (h[1, 1] - q) ** 2 + (h[2, 2] - q) ** 2 + 2 * off) / 6)
-    safe = np.where(scale > 0, scale, 1.0)
-    b = (h - q * np.eye(3)[:, :, None]) / safe
-    det = (b[0, 0] * (b[1, 1] * b[2, 2] - b[1, 2] ** 2) - b[0, 1] * (b[0, 1] * b[2, 2] - b[1, 2] * b[0, 2])
-           + b[0, 2] * (b[0, 1] * b[1, 2] - b[1, 1] * b[0, 2]))
-    theta = q + 2 * scale * np.cos(np.arccos(np.clip(det / 2, -1.0, 1.0)) / 3)
-    r = h - theta * np.eye(3)[:, :, None]
-    best = np.zeros((3, h.shape[2]))
-    best[0] = 1.0
-    norm_best = np.zeros(h.shape[2])
-    for i, j in ((0, 1), (0, 2), (1, 2)):
-        c = np.cross(r[i], r[j], axis=0)
-        norm = np.sqrt(np.einsum("aj,aj->j", c, c))
-        better = norm > norm_best
-        best = np.where(better, c / np.where(norm > 0, norm, 1.0), best)
-        norm_best = np.maximum(norm, norm_best)
-    return best
-
-
-def _corrected(theta, xk, w, lam_known, lam_rest, aat, low):
-    """Extreme Ritz value on span{x, t}, t = A^T A x, for x = sum_k xk_k v_k (unit, R(x) = theta) on known
-    eigenvectors v_k of G with w_k = A v_k, shape (a, p, K): a bound on lambda'_min (low) or lambda'_max.
-
-    t enters through v_k . t = w_k . z (z = A x) and |t|^2 = z^T A A^T z; t^T G t is bounded by lam_rest
-    (above for low, below otherwise) on the part of t outside the known eigenvectors, which keeps the value
-    on the safe side (an extreme eigenvalue of a 2 x 2 matrix is monotone in its diagonal)."""
-    z = np.einsum("apj,aj->pj", w, xk)
-    aatz = np.einsum("pqj,qj->pj", aat, z)
-    t2 = np.einsum("pj,pj->j", z, aatz)
-    s = np.einsum("pj,pj->j", z, z)                        # x . t
-    c = np.einsum("apj,pj->aj", w, z)
-    h12 = np.einsum("a,aj,aj->j", lam_known, xk, c) + t2   # x^T G' t
-    c *= c
-    outside = np.maximum(t2 - c.sum(axis=0), 0.0)
-    h22 = np.einsum("a,aj->j", lam_known, c) + lam_rest * outside + np.einsum("pj,pj->j", aatz, aatz)
-    nt2 = t2 - s * s                                       # |t - (x . t) x|^2
-    ok = nt2 > 1e-3 * t2
-    safe = np.where(ok, nt2, 1.0)
-    value = (_pair_min if low else _pair_max)(
-        theta, (h12 - s * theta) / np.sqrt(safe), (h22 - 2 * s * h12 + s * s * theta) / safe)
-    better = ok & ((value < theta) if low else (value > theta))
-    return np.where(better, value, theta)
-
-
 class _Scan:
     """Step 4 by branch and bound; selects exactly what `_ExactScan` selects.
 
@@ -371,104 +332,26 @@ class _Scan:
         self.blocks_s = blocks_s                                     # (K, p, n)
         k, p, n = blocks_s.shape
         self.xf = np.ascontiguousarray(blocks_s.transpose(2, 1, 0)).reshape(n, p * k)  # (n, p*K)
+        self.flat = blocks_s.reshape(k * p, n)
         self.position = position
         # lambda'_max >= sigma_max(A_j)^2 since G is positive semidefinite
         self.block_top = _block_spectra(blocks_s)[:, -1] if block_top is None else block_top
-        self.aat = np.ascontiguousarray(np.einsum("jpn,jqn->pqj", blocks_s, blocks_s))   # A_j A_j^T, (p, p, K)
+        self.aat = np.einsum("jpn,jqn->jpq", blocks_s, blocks_s)                      # A_j A_j^T, (K, p, p)
         self.n_exact = 0
         lo = [c for c in ((0, 1), (1, 2), (0, 2)) if max(c) < n] or [(0,)]
         self.starts = [s for c in lo for s in ((c, True), (tuple(n - 1 - i for i in c), False))]
 
     def _stage1(self, lam, vec):
-        """Bounds for all candidates: the Ritz value on the 2 lowest eigenvectors of G bounds lambda'_min,
-        the Rayleigh quotients of the 3 highest and sigma_max(A_j)^2 bound lambda'_max. The projections
-        w_k = A_j v_k (k in self.known) are kept for `_stage1b`."""
+        """Bounds for all candidates (`stage1_bounds`); the projections w_a = A_j v_a (a in self.known: 0, 1,
+        n-3, n-2, n-1) and d_a = R(v_a) are kept for the next level, shapes (K, p, 5) and (K, 5)."""
         n = lam.size
         k, p = self.blocks_s.shape[:2]
-        self.known = sorted({0, 1, n - 3, n - 2, n - 1} & set(range(n)))
-        self.at = {c: i for i, c in enumerate(self.known)}
-        self.w = (np.ascontiguousarray(vec[:, self.known].T) @ self.xf).reshape(len(self.known), p, k)
-        self.d = np.einsum("apj,apj->aj", self.w, self.w)
-        self.d += lam[self.known, None]
-        lb = np.maximum(self.d[[self.at[c] for c in range(max(n - 3, 0), n)]].max(axis=0), self.block_top)
-        if n == 1:
-            return lb, self.d[0].copy()
-        a, b = self.at[0], self.at[1]
-        ub = _pair_min(self.d[a], np.einsum("pj,pj->j", self.w[a], self.w[b]), self.d[b])
+        self.known = [0, 1, n - 3, n - 2, n - 1] if n >= 5 else list(range(n))
+        self.w = (self.flat @ vec[:, self.known]).reshape(k, p, len(self.known))
+        self.d = np.empty((k, len(self.known)))
+        lb, ub = np.empty(k), np.empty(k)
+        stage1_bounds(self.w, lam[self.known], self.block_top, min(3, n), self.d, lb, ub)
         return lb, ub
-
-    def _stage1b(self, lam, idx, lb, ub, lim):
-        """Candidates of `idx` whose bound stays <= lim, with their (lb, ub): `_corrected` Ritz values from x
-        on the 2 lowest eigenvectors (lambda'_min) and on the best pair among the 3 highest (lambda'_max)."""
-        n = lam.size
-        if n < 3:
-            return idx, lb, ub
-        w, d, at = self.w[:, :, idx], self.d[:, idx], self.at
-        aat = self.aat[:, :, idx]
-        lam_known = lam[self.known]
-        rest = lam[[c for c in range(n) if c not in at]]
-
-        def pair(a, b, low):
-            off = np.einsum("pj,pj->j", w[at[a]], w[at[b]])
-            theta = (_pair_min if low else _pair_max)(d[at[a]], off, d[at[b]])
-            xk = np.zeros((len(at), len(idx)))
-            xk[at[a]], xk[at[b]] = _pair_vector(d[at[a]], off, d[at[b]], theta)
-            return theta, xk
-
-        theta, xk = pair(0, 1, True)
-        ub = np.minimum(ub, _corrected(theta, xk, w, lam_known, rest.max() if rest.size else 0.0, aat, True))
-        keep = _ratio(lb, ub) <= lim
-        idx, w, d, aat, lb, ub = idx[keep], w[:, :, keep], d[:, keep], aat[:, :, keep], lb[keep], ub[keep]
-        top = [at[c] for c in (n - 3, n - 2, n - 1)]
-        h = np.empty((3, 3, len(idx)))
-        for i, a in enumerate(top):
-            h[i, i] = d[a]
-            for j in range(i):
-                h[i, j] = h[j, i] = np.einsum("pj,pj->j", w[a], w[top[j]])
-        y = _top_vector3(h)
-        theta = np.einsum("aj,abj,bj->j", y, h, y)
-        xk = np.zeros((len(at), len(idx)))
-        xk[top] = y
-        lb = np.maximum(lb, _corrected(theta, xk, w, lam_known, rest.min() if rest.size else 0.0, aat, False))
-        keep = _ratio(lb, ub) <= lim
-        return idx[keep], lb[keep], ub[keep]
-
-    def _stage2(self, lam, vec, idx, lb, ub, lim):
-        """Candidates of `idx` whose bound stays <= lim, with that bound; starts are tried in turn and a
-        candidate is dropped as soon as its bound exceeds lim (bounds only tighten)."""
-        n = lam.size
-        p = self.blocks_s.shape[1]
-        m = len(idx)
-        sub = self.blocks_s[idx].reshape(m * p, n)
-        w = np.ascontiguousarray((vec.T @ sub.T).reshape(n, m, p).transpose(0, 2, 1))   # (n, p, m) = B^T
-        d = np.einsum("kpm,kpm->km", w, w)
-        d += lam[:, None]
-        lb, ub = lb.copy(), ub.copy()
-        for i, (support, low) in enumerate(self.starts):
-            x = np.zeros((n, len(idx)))
-            if len(support) == 1:
-                a, = support
-                theta, bx = d[a].copy(), w[a]
-                x[a] = 1.0
-            else:
-                a, b = support
-                off = np.einsum("pm,pm->m", w[a], w[b])
-                theta = (_pair_min if low else _pair_max)(d[a], off, d[b])
-                x[a], x[b] = _pair_vector(d[a], off, d[b], theta)
-                bx = x[a] * w[a] + x[b] * w[b]
-            for it in range(_STAGE2_ITERATIONS):
-                theta, x, bx = _davidson_step(lam, w, x, bx, theta, low, support if it == 0 else ())
-            if low:
-                np.minimum(ub, theta, out=ub)
-            else:
-                np.maximum(lb, theta, out=lb)
-            if i % 2 == 1 or i == len(self.starts) - 1:
-                keep = _ratio(lb, ub) <= lim
-                if not keep.all():
-                    idx, lb, ub, w, d = idx[keep], lb[keep], ub[keep], w[:, :, keep], d[:, keep]
-                    if idx.size == 0:
-                        break
-        return idx, _ratio(lb, ub)
 
     # -- bounds while G is rank deficient (rank r < n)
     def _rank_deficient_bounds(self, lam, vec, r, r_max):
@@ -550,8 +433,8 @@ class _Scan:
         ok = bound <= lim
         return idx[ok], bound[ok]
 
-    def choose(self, gram, available):
-        """Index of the block minimising (rank desc, kappa asc) of gram + A_j^T A_j, as the full scan would."""
+    def evaluated(self, gram, available):
+        """(idx, rank, kappa) of the candidates evaluated exactly: all within the tie band of the best."""
         n = gram.shape[0]
         lam, vec = np.linalg.eigh(gram)
         r = int(np.count_nonzero(lam > _LAM_RTOL * lam[-1]))
@@ -562,14 +445,24 @@ class _Scan:
             lb1, ub1 = self._stage1(lam, vec)
             bound = _ratio(lb1, ub1)
 
+            middle = lam[2:n - 3]
+
             def corrected(take, lim):
-                take, lb1[take], ub1[take] = self._stage1b(lam, take, lb1[take], ub1[take], lim)
-                return take, _ratio(lb1[take], ub1[take])
+                lb, ub, keep = np.empty(take.size), np.empty(take.size), np.empty(take.size, bool)
+                corrected_bounds(self.w, self.d, self.aat, lam[self.known], middle.max(), middle.min(), take,
+                                 lb1[take], ub1[take], lim, lb, ub, keep)
+                take = take[keep]
+                lb1[take], ub1[take] = lb[keep], ub[keep]
+                return take, _ratio(lb[keep], ub[keep])
+
+            vec_c = np.ascontiguousarray(vec)
 
             def davidson(take, lim):
-                return self._stage2(lam, vec, take, lb1[take], ub1[take], lim)
+                lb, ub, keep = np.empty(take.size), np.empty(take.size), np.empty(take.size, bool)
+                refine(self.blocks_s, vec_c, lam, take, lb1[take], ub1[take], lim, _STAGE2_ITERATIONS, lb, ub, keep)
+                return take[keep], _ratio(lb[keep], ub[keep])
 
-            levels = [corrected, davidson]
+            levels = [corrected, davidson] if n >= 5 else [davidson]
         else:
             lb1, bound = self._rank_deficient_bounds(lam, vec, r, r_max)
 
@@ -608,8 +501,8 @@ class _Scan:
         # deepest level on ties), so nothing whose bound exceeds the best value is refined or evaluated,
         # except for the batching
         steps = levels + [evaluate]
-        batches = [_FIRST_CHUNK] * len(levels) + [_EXACT_BATCH]      # each doubles when used, up to its cap
-        caps = [_STAGE2_CHUNK] * len(levels) + [_EXACT_CAP]
+        sizes = [_SOURCE_BATCH] + [_LEVEL_BATCH] * (len(levels) - 1) + [_EXACT_BATCH]
+        batches = [first for first, _ in sizes]                       # each doubles when used, up to its cap
         pools = [None] + [(np.zeros(0, np.int64), np.zeros(0)) for _ in levels]   # pools[s] waits for steps[s]
         cand = np.flatnonzero(available)
         order = _ascending(bound, cand)
@@ -631,26 +524,50 @@ class _Scan:
                 take = order[ptr:ptr + batches[0]]
                 take = take[bound[take] <= lim]
                 ptr = ptr + batches[0] if len(take) == batches[0] else len(order)
-                batches[0] = min(2 * batches[0], _SOURCE_CAP)
             else:
                 idx, b = pools[level]
                 pick = np.argpartition(b, batches[level] - 1)[:batches[level]] if b.size > batches[level] \
                     else np.arange(b.size)
                 pick = pick[b[pick] <= lim]
-                rest = np.ones(b.size, bool)
-                rest[pick] = False
-                pools[level] = (idx[rest], b[rest])
+                left = np.ones(b.size, bool)
+                left[pick] = False
+                pools[level] = (idx[left], b[left])
                 take = idx[pick]
-            batches[level] = min(2 * batches[level], caps[level])
+            batches[level] = min(2 * batches[level], sizes[level][1])
             kept, b = steps[level](take, lim)
             if b is not None and kept.size:
                 pools[level + 1] = (np.concatenate([pools[level + 1][0], kept]),
                                     np.concatenate([pools[level + 1][1], b]))
 
-        idx = np.concatenate(found["idx"])
-        rank = np.concatenate(found["rank"])
-        kappa = np.concatenate(found["kappa"])
-        return _pick(idx, rank, kappa, self.position)
+        return tuple(np.concatenate(found[key]) for key in ("idx", "rank", "kappa"))
+
+    def choose(self, gram, available):
+        """Index of the block minimising (rank desc, kappa asc) of gram + A_j^T A_j, as the full scan would."""
+        return _pick(*self.evaluated(gram, available), self.position)
+
+
+class _SplitScan:
+    """`_Scan` on contiguous parts of the candidates, run in threads; the pick over the union of what the
+    parts evaluated is the full scan's: each part evaluates every candidate of its own within the tie band
+    of its own best, which is no better than the overall best."""
+
+    def __init__(self, blocks_s, position, executor, n_parts):
+        self.bounds = np.linspace(0, len(blocks_s), n_parts + 1).astype(int)
+        self.parts = [_Scan(blocks_s[a:b], position[a:b]) for a, b in zip(self.bounds[:-1], self.bounds[1:])]
+        self.position = position
+        self.executor = executor
+
+    @property
+    def n_exact(self):
+        return sum(part.n_exact for part in self.parts)
+
+    def choose(self, gram, available):
+        jobs = [self.executor.submit(part.evaluated, gram, available[a:b])
+                for part, a, b in zip(self.parts, self.bounds[:-1], self.bounds[1:])]
+        found = [job.result() for job in jobs]
+        idx = np.concatenate([f[0] + a for f, a in zip(found, self.bounds[:-1])])
+        return _pick(idx, np.concatenate([f[1] for f in found]), np.concatenate([f[2] for f in found]),
+                     self.position)
 
 
 class _ExactScan:
@@ -678,6 +595,7 @@ def reduce_training_set(
     max_blocks: int | None = None,
     method: str = "fast",
     column_names: Sequence[str] | None = None,
+    n_threads: int | None = None,
 ) -> ReductionResult:
     """Select a small, well-conditioned set of regressor blocks (section 4 Steps 1-4, section 6).
 
@@ -689,20 +607,28 @@ def reduce_training_set(
     max_blocks    hard limit on the number of selected blocks (default K).
     method        "fast" (branch and bound) or "exact" (full scan); both select the same blocks.
     column_names  optional names of the n columns for error messages.
+    n_threads     threads for the fast method (default: up to 2, the cores); the selection does not depend
+                  on it.
     """
     t0 = time.perf_counter()
     blocks = check_blocks(blocks, column_names)
     k, p, n = blocks.shape
     max_blocks = _check_settings(k, sn, tol, max_blocks, method, scale_columns)
+    n_threads = _check_threads(n_threads)
     scale = column_rms(blocks) if scale_columns else np.ones(n)
 
-    with threadpool_limits(limits=1):
+    with threadpool_limits(limits=1), ThreadPoolExecutor(n_threads) as executor:
         blocks_s = blocks / scale if scale_columns else blocks
         cond1, rank1 = block_conditions(blocks_s)                      # Step 1
         order = step2_order(cond1, rank1)                              # Step 2
         position = np.empty(k, np.int64)
         position[order] = np.arange(k)
-        scan = (_Scan if method == "fast" else _ExactScan)(blocks_s, position)
+        if method == "exact":
+            scan = _ExactScan(blocks_s, position)
+        elif n_threads == 1 or k < _SPLIT_MIN:
+            scan = _Scan(blocks_s, position)
+        else:
+            scan = _SplitScan(blocks_s, position, executor, n_threads)
 
         selected = [int(order[0])]                                     # Step 3
         available = np.ones(k, bool)
