@@ -139,6 +139,16 @@ def test_fast_equals_exact_on_scara_like_data(seed):
     assert fast.cond_ == exact.cond_
 
 
+def test_threads_split_the_scan_without_changing_the_selection():
+    blocks = scara_like_blocks(5000, seed=4)                  # above the size that is split between threads
+    kwargs = dict(tol=1e-3, max_blocks=25)
+    one = reduce_training_set(blocks, n_threads=1, **kwargs)
+    two = reduce_training_set(blocks, n_threads=2, **kwargs)
+    exact = reduce_training_set(blocks, method="exact", **kwargs)
+    np.testing.assert_array_equal(one.selected_, exact.selected_)
+    np.testing.assert_array_equal(two.selected_, exact.selected_)
+
+
 def test_ties_go_to_the_earliest_block_in_step2_order():
     blocks = np.concatenate([SCARA[:300], SCARA[:300]])     # block j + 300 is a copy of block j
     r = reduce_training_set(blocks, max_blocks=25)
@@ -207,6 +217,8 @@ def test_collinear_columns_raise_naming_both():
         (dict(max_blocks=10**6), "max_blocks must be"),
         (dict(max_blocks=2.5), "max_blocks must be"),
         (dict(method="greedy"), "method must be"),
+        (dict(n_threads=0), "n_threads must be"),
+        (dict(n_threads=1.5), "n_threads must be"),
         (dict(scale_columns="yes"), "scale_columns must be"),
         (dict(column_names=["a", "b"]), "column_names must name the 15"),
     ],

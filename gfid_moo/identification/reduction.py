@@ -445,7 +445,7 @@ class _Scan:
             lb1, ub1 = self._stage1(lam, vec)
             bound = _ratio(lb1, ub1)
 
-            middle = lam[2:n - 3]
+            middle = lam[2:n - 3] if n > 5 else np.zeros(1)           # eigenvalues outside self.known
 
             def corrected(take, lim):
                 lb, ub, keep = np.empty(take.size), np.empty(take.size), np.empty(take.size, bool)
