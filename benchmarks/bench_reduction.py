@@ -71,14 +71,19 @@ def main(argv=None):
     rms = np.sqrt(np.mean(blocks**2, axis=(0, 1)))
     print(f"blocks: K={k}, p={p}, n={n}; column RMS max/min = {rms.max() / rms.min():.3g}")
 
-    times, cpu, res = [], [], None
-    for _ in range(args.repeat):
-        c0 = time.process_time()
-        res = reduce_training_set(blocks, sn=args.sn, tol=args.tol)
-        cpu.append(time.process_time() - c0)
-        times.append(res.seconds_)
-    print(f"fast, K={k}: {min(times):.2f} s wall, {min(cpu):.2f} s CPU (best of {args.repeat}; "
-          f"wall {', '.join(f'{t:.2f}' for t in times)}; load average {os.getloadavg()[0]:.1f})")
+    t = time.perf_counter()
+    reduce_training_set(blocks[:500], max_blocks=20)
+    print(f"first call in this process (loads or compiles the numba kernels): {time.perf_counter() - t:.2f} s")
+    for threads in (1, None):
+        times, cpu, res = [], [], None
+        for _ in range(args.repeat):
+            c0 = time.process_time()
+            res = reduce_training_set(blocks, sn=args.sn, tol=args.tol, n_threads=threads)
+            cpu.append(time.process_time() - c0)
+            times.append(res.seconds_)
+        label = "1 thread" if threads == 1 else "default threads"
+        print(f"fast, K={k}, {label}: {min(times):.2f} s wall, {min(cpu):.2f} s CPU (best of {args.repeat}; "
+              f"wall {', '.join(f'{t:.2f}' for t in times)}; load average {os.getloadavg()[0]:.1f})")
     print(f"  blocks selected {res.n_blocks_}, stop {res.stop_reason_!r}, cond scaled {res.cond_:.4f}, "
           f"unscaled {res.cond_unscaled_:.4g}, exact evaluations {res.n_exact_evaluations_} "
           f"({res.n_exact_evaluations_ / max(res.n_blocks_ - 1, 1):.0f} per step)")

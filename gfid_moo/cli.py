@@ -88,18 +88,19 @@ def cmd_lsq(args) -> int:
 def cmd_reduce(args) -> int:
     from gfid_moo.data.files import read_joint_data, write_joint_data
     from gfid_moo.greybox.regressor import regressor_blocks
-    from gfid_moo.identification.reduction import reduce_training_set
+    from gfid_moo.identification.reduction import reduce_training_set, warm_up
 
     data = read_joint_data(args.data)
     structure = _structure_for(args, data.n_joints)
     blocks = regressor_blocks(structure, data)
+    warm_up_seconds = warm_up()
     result = reduce_training_set(blocks, sn=args.sn, tol=args.tol, column_names=structure.names)
     if args.out:
         write_joint_data(data.subset(np.sort(result.selected_)), args.out)
     summary = {
         "n_samples_in": data.n_samples, "n_selected": len(result.selected_), "cond": result.cond_,
         "cond_unscaled": result.cond_unscaled_, "stop_reason": result.stop_reason_,
-        "seconds": result.seconds_, "structure": structure.label,
+        "seconds": result.seconds_, "warm_up_seconds": warm_up_seconds, "structure": structure.label,
         "selected": [int(i) for i in result.selected_],
     }
     if args.json:

@@ -28,7 +28,7 @@ from gfid_moo.greybox.structure import load_structure
 from gfid_moo.identification.base_parameters import fit_base_parameters
 from gfid_moo.identification.design import greedy_d_optimal, random_subset
 from gfid_moo.identification.least_squares import fit_constants, relative_rms_error
-from gfid_moo.identification.reduction import reduce_training_set
+from gfid_moo.identification.reduction import reduce_training_set, warm_up
 from gfid_moo.robots import load_robot
 from gfid_moo.study.analysis import write_frame
 from gfid_moo.study.figures import save_figure
@@ -132,6 +132,7 @@ def main(argv=None) -> int:
 
     structure = load_structure("scara_paper", robot.n_joints)
     log(f"reducing the training set (S_n = {args.sn}, tol = {args.tol})")
+    warm_up_seconds = warm_up()
     reduction = reduce_training_set(regressor_blocks(structure, data), sn=args.sn, tol=args.tol,
                                     column_names=structure.names)
     history = pd.DataFrame(reduction.history_)
@@ -151,6 +152,7 @@ def main(argv=None) -> int:
         "simulate_seconds": round(simulate_seconds, 2),
         "reduction": {"n_selected": n_selected, "cond": reduction.cond_, "cond_unscaled": reduction.cond_unscaled_,
                       "stop_reason": reduction.stop_reason_, "seconds": round(reduction.seconds_, 3),
+                      "kernel_warm_up_seconds": round(warm_up_seconds, 2),
                       "sn": args.sn, "tol": args.tol},
         "study_seconds": round(time.perf_counter() - started, 1),
     }

@@ -665,6 +665,15 @@ def reduce_training_set(
     )
 
 
+def warm_up() -> float:
+    """Load (or, on the first run after an install, compile) the numba kernels; returns the seconds taken,
+    which a timed call of `reduce_training_set` then no longer includes."""
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(0)
+    reduce_training_set(rng.normal(size=(_SPLIT_MIN, 2, 6)), max_blocks=8)
+    return time.perf_counter() - t0
+
+
 def _history_row(gram, n_blocks):
     lam = np.linalg.eigvalsh(gram[None])
     rank, kappa = _rank_and_kappa(lam)
