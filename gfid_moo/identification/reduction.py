@@ -319,13 +319,13 @@ class _Scan:
     In the eigenbasis of G = V diag(lam) V^T a candidate's Gram matrix is diag(lam) + B^T B, B = A_j V. For
     any trial vector x the Rayleigh quotient R(x) lies in [lambda'_min, lambda'_max], so
     kappa' >= R(x_top) / R(x_low): a lower bound whatever x is, tight when x is close to an extreme
-    eigenvector. Stage 1 (all candidates): Ritz vectors on pairs of the 3 lowest / 3 highest eigenvectors
-    of G, and lambda'_max >= sigma_max(A_j)^2. Stage 2 (chunks of the candidates stage 1 does not exclude,
-    lowest bound first): the same pairs, each improved by one Davidson step. Stage 3: the
-    exact kappa of the pooled candidates, lowest bound first, interleaved with stage 2; the search ends when
-    every remaining bound exceeds the best value times (1 + TIE_RTOL) plus a rounding margin. While G is
-    rank deficient, stage 1 uses Cauchy interlacing on the null space of G and stage 2 a trial vector
-    orthogonal to the null space of G + A_j^T A_j.
+    eigenvector. Levels, each on fewer candidates: 1 (all): the Ritz value on the 2 lowest eigenvectors,
+    the Rayleigh quotients of the 3 highest and sigma_max(A_j)^2; 2: Ritz values on span{x, A_j^T A_j x}
+    from the level-1 vectors (`reduction_kernels.corrected_bounds`); 3: Davidson steps from pairs of low /
+    high eigenvectors (`reduction_kernels.refine`); 4: the exact kappa. The search is best first: it always
+    works on the lowest bound of any level, and ends when every bound exceeds the best exact value times
+    (1 + TIE_RTOL) plus a rounding margin. While G is rank deficient, level 1 uses Cauchy interlacing on the
+    null space of G and level 2 a trial vector orthogonal to the null space of G + A_j^T A_j.
     """
 
     def __init__(self, blocks_s, position, block_top=None):
