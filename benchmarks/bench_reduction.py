@@ -2,7 +2,7 @@
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_reduction.py [--data FILE.npy] [--k 55000] [--k-exact 3000]
 
-Without --data, SCARA-like synthetic blocks (K, 4, 15) are generated from random smooth joint trajectories.
+Without --data, the blocks of the paper's SCARA structure on K default PID samples are used.
 """
 from __future__ import annotations
 
@@ -12,61 +12,31 @@ import time
 
 import numpy as np
 
+from gfid_moo.data.simulation import simulate_pid
+from gfid_moo.greybox.regressor import regressor_blocks
+from gfid_moo.greybox.structure import load_structure
 from gfid_moo.identification.design import greedy_d_optimal, log_det_information, random_subset
 from gfid_moo.identification.reduction import reduce_training_set
+from gfid_moo.robots import load_robot
 
 
-def synthetic_scara_blocks(k=55_000, seed=0, dt_s=0.005, noise=0.02):
-    """SCARA-like (RRPR) regressor blocks (k, 4, 15) along random smooth trajectories.
-
-    Columns: qdd terms of D11, D12, D22, D14, D24, D33, D44, the cos/sin q2 coupling term, two products of
-    velocities (D112, D214), gravity on joint 3, viscous friction qd_i. Joint 3 velocity is in mm/s and the
-    D14 column is scaled by 1e-2, so column RMS values span more than three decades.
-    """
-    rng = np.random.default_rng(seed)
-    t = np.arange(k) * dt_s
-    p = 4
-    ranges = np.array([2.5, 2.2, 0.1, 3.0])                   # [rad, rad, m, rad]
-    q, qd, qdd = (np.zeros((k, p)) for _ in range(3))
-    for i in range(p):
-        w = 2 * np.pi * rng.uniform(0.02, 0.6, 6)             # [rad/s]
-        a = rng.normal(size=6)
-        a *= ranges[i] / np.abs(a).sum()
-        arg = np.outer(t, w) + rng.uniform(0, 2 * np.pi, 6)
-        q[:, i] = np.sin(arg) @ a
-        qd[:, i] = (np.cos(arg) * w) @ a
-        qdd[:, i] = -(np.sin(arg) * w**2) @ a
-    qdd += noise * rng.normal(size=qdd.shape) * qdd.std(axis=0)
-    c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
-    a = np.zeros((k, p, 15))
-    a[:, 0, 0] = qdd[:, 0]
-    a[:, 0, 1], a[:, 1, 1] = qdd[:, 1], qdd[:, 0]
-    a[:, 1, 2] = qdd[:, 1]
-    a[:, 0, 3], a[:, 3, 3] = 1e-2 * qdd[:, 3], 1e-2 * qdd[:, 0]
-    a[:, 1, 4], a[:, 3, 4] = qdd[:, 3], qdd[:, 1]
-    a[:, 2, 5] = qdd[:, 2]
-    a[:, 3, 6] = qdd[:, 3]
-    a[:, 0, 7] = 2 * c2 * qdd[:, 0] + c2 * qdd[:, 1] - s2 * (2 * qd[:, 0] * qd[:, 1] + qd[:, 1] ** 2)
-    a[:, 1, 7] = c2 * qdd[:, 0] + s2 * qd[:, 0] ** 2
-    a[:, 0, 8] = qd[:, 0] * qd[:, 1]
-    a[:, 1, 9] = qd[:, 0] * qd[:, 3]
-    a[:, 2, 10] = 1.0
-    for i in range(p):
-        a[:, i, 11 + i] = qd[:, i] * (1e3 if i == 2 else 1.0)
-    return a
+def scara_blocks(k, seed=0):
+    """Blocks (k, 4, 15) of the paper's SCARA structure on the default PID data."""
+    data = simulate_pid(load_robot("scara"), n_samples=k, seed=seed)
+    return regressor_blocks(load_structure("scara_paper", 4), data)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", help=".npy file of blocks (K, p, n)")
-    ap.add_argument("--k", type=int, default=55_000, help="synthetic blocks for the fast run")
+    ap.add_argument("--k", type=int, default=55_000, help="SCARA samples to simulate without --data")
     ap.add_argument("--k-exact", type=int, default=3_000, help="subset size for fast vs exact")
     ap.add_argument("--sn", type=float, default=4.0)
     ap.add_argument("--tol", type=float, default=5e-4)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args(argv)
 
-    blocks = np.load(args.data) if args.data else synthetic_scara_blocks(args.k)
+    blocks = np.load(args.data) if args.data else scara_blocks(args.k)
     k, p, n = blocks.shape
     rms = np.sqrt(np.mean(blocks**2, axis=(0, 1)))
     print(f"blocks: K={k}, p={p}, n={n}; column RMS max/min = {rms.max() / rms.min():.3g}")

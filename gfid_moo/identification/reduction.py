@@ -43,7 +43,7 @@ TIE_RTOL = 1e-12
 _LAM_RTOL = RANK_RTOL**2
 _EPS = np.finfo(float).eps
 _EXACT_CHUNK = 2048
-_STAGE2_ITERATIONS = 3
+_DAVIDSON_ITERATIONS = 3
 _SOURCE_BATCH = (256, 4096)         # first and largest batch taken from the stage-1 order
 _LEVEL_BATCH = (32, 1024)           # ... from the pool of a refinement level
 _EXACT_BATCH = (16, 64)             # ... evaluated exactly
@@ -331,7 +331,6 @@ class _Scan:
     def __init__(self, blocks_s, position, block_top=None):
         self.blocks_s = blocks_s                                     # (K, p, n)
         k, p, n = blocks_s.shape
-        self.xf = np.ascontiguousarray(blocks_s.transpose(2, 1, 0)).reshape(n, p * k)  # (n, p*K)
         self.flat = blocks_s.reshape(k * p, n)
         self.position = position
         # lambda'_max >= sigma_max(A_j)^2 since G is positive semidefinite
@@ -366,7 +365,7 @@ class _Scan:
         k, p = self.blocks_s.shape[:2]
         d0 = n - r
         cols = list(range(d0)) + ([n - 2, n - 1] if n - 2 >= d0 else [n - 1])
-        w = (np.ascontiguousarray(vec[:, cols].T) @ self.xf).reshape(len(cols), p, k)
+        w = (self.flat @ vec[:, cols]).reshape(k, p, len(cols)).transpose(2, 1, 0)
         w0 = w[:d0]
         c = np.einsum("iaj,ibj->abj", w0, w0) if p <= d0 else np.einsum("apj,bpj->abj", w0, w0)
         kth = n - r_max + 1
@@ -459,7 +458,7 @@ class _Scan:
 
             def davidson(take, lim):
                 lb, ub, keep = np.empty(take.size), np.empty(take.size), np.empty(take.size, bool)
-                refine(self.blocks_s, vec_c, lam, take, lb1[take], ub1[take], lim, _STAGE2_ITERATIONS, lb, ub, keep)
+                refine(self.blocks_s, vec_c, lam, take, lb1[take], ub1[take], lim, _DAVIDSON_ITERATIONS, lb, ub, keep)
                 return take[keep], _ratio(lb[keep], ub[keep])
 
             levels = [corrected, davidson] if n >= 5 else [davidson]
