@@ -137,11 +137,12 @@ class GreyBoxStructure:
         return cls.from_names(int(spec["n_joints"]), spec["unknowns"], spec.get("label", Path(source).stem), velocity_terms)
 
 
-STRUCTURE_DIR = Path(__file__).resolve().parents[2] / "problems" / "structures"
+# Inside the package (declared as package data), so a normal install finds the named structures.
+STRUCTURE_DIR = Path(__file__).resolve().parent / "structures"
 
 
 def load_structure(name_or_file: str | None, n_joints: int) -> GreyBoxStructure:
-    """A structure by file path, by name of a file in problems/structures/, or `generic`."""
+    """A structure by file path, by name of a file in gfid_moo/greybox/structures/, or `generic`."""
     if name_or_file in (None, "", "generic"):
         return GreyBoxStructure.generic(n_joints)
     if name_or_file == "generic_lagrangian":
