@@ -44,8 +44,11 @@ def _structure_for(args, n_joints: int):
 def cmd_simulate(args) -> int:
     from gfid_moo.data.files import write_joint_data
     from gfid_moo.data.simulation import NoiseModel, random_test_path, simulate_pid
+    from gfid_moo.atomic import check_output_file
+    from gfid_moo.data.files import check_data_suffix
     from gfid_moo.robots import load_robot
 
+    check_data_suffix(check_output_file(args.out))
     robot = load_robot(args.robot)
     start = time.perf_counter()
     if args.test_path:
@@ -60,16 +63,38 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def _json(value) -> str:
+    """JSON with non-finite numbers as null: json.dumps would print Infinity/NaN, which is not JSON."""
+    def clean(v):
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        if isinstance(v, (float, np.floating)):
+            return float(v) if np.isfinite(v) else None
+        return v
+
+    return json.dumps(clean(value), allow_nan=False)
+
+
 def cmd_lsq(args) -> int:
+    from gfid_moo.atomic import check_output_file
     from gfid_moo.data.files import read_joint_data
+    from gfid_moo.greybox.model_file import constant_model, save_model
     from gfid_moo.identification.least_squares import fit_constants
 
+    if args.out:
+        check_output_file(args.out)
     data = read_joint_data(args.data)
     structure = _structure_for(args, data.n_joints)
     model = fit_constants(structure, data)
     table = model.table()
+    if args.out:
+        save_model(constant_model(structure, model.x_, data.q.min(axis=0), data.q.max(axis=0)), args.out,
+                   meta={"command": "lsq", "data": str(args.data), "n_samples": data.n_samples,
+                         "cond": model.cond_})
     if args.json:
-        print(json.dumps({
+        print(_json({
             "structure": structure.label, "n_samples": data.n_samples, "cond": model.cond_,
             "cond_unscaled": model.cond_unscaled_, "rank": model.rank_,
             "constants": {name: float(v) for name, v in zip(structure.names, model.x_)},
@@ -88,10 +113,16 @@ def cmd_lsq(args) -> int:
 def cmd_reduce(args) -> int:
     from gfid_moo.data.files import read_joint_data, write_joint_data
     from gfid_moo.greybox.regressor import regressor_blocks
+    from gfid_moo.atomic import check_output_file
+    from gfid_moo.data.files import check_data_suffix
+    from gfid_moo.greybox.regressor import check_enough_rows
     from gfid_moo.identification.reduction import reduce_training_set, warm_up
 
+    if args.out:
+        check_data_suffix(check_output_file(args.out))
     data = read_joint_data(args.data)
     structure = _structure_for(args, data.n_joints)
+    check_enough_rows(structure, data)
     blocks = regressor_blocks(structure, data)
     warm_up_seconds = warm_up()
     result = reduce_training_set(blocks, sn=args.sn, tol=args.tol, column_names=structure.names)
@@ -104,7 +135,7 @@ def cmd_reduce(args) -> int:
         "selected": [int(i) for i in result.selected_],
     }
     if args.json:
-        print(json.dumps(summary))
+        print(_json(summary))
     else:
         print(f"{data.n_samples} -> {summary['n_selected']} samples, cond {result.cond_:.4g} "
               f"(stopped: {result.stop_reason_}), {result.seconds_:.2f} s" + (f", written to {args.out}" if args.out else ""))
@@ -153,12 +184,26 @@ def cmd_predict(args) -> int:
     from gfid_moo.data.files import read_joint_data, write_table
     from gfid_moo.greybox.model_file import load_model
 
+    from gfid_moo.atomic import check_output_file
+    from gfid_moo.data.files import check_data_suffix
+    from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
+
+    check_data_suffix(check_output_file(args.out))
     model = load_model(args.model)
-    data = read_joint_data(args.data, n_joints=model.layout.structure.n_joints)
+    data = read_joint_data(args.data, n_joints=model.layout.structure.n_joints, require_torque=False)
     tau = model.predict(data)
+    bad = ~np.isfinite(tau)
+    if bad.any():
+        row, joint = np.argwhere(bad)[0]
+        raise DataError(f"{args.data}: row {row}: the model {args.model} predicts a non-finite tau{joint + 1}")
     frame = pd.DataFrame({"t": data.t_s, **{f"tau{j + 1}": tau[:, j] for j in range(tau.shape[1])}})
     write_table(frame, args.out)
-    print(f"{args.out}: predicted torques for {data.n_samples} samples")
+    line = f"{args.out}: predicted torques for {data.n_samples} samples"
+    if data.meta.get("torque") != "absent":  # compare only where tau is measured
+        errors = relative_rms_percent(tau, data.tau)
+        line += "; relative RMS error against the file's tau: " + ", ".join(
+            f"tau{j + 1} {e:.3g}%" for j, e in enumerate(errors))
+    print(line)
     return 0
 
 
@@ -182,6 +227,8 @@ def build_parser() -> argparse.ArgumentParser:
         command.add_argument("--structure", default=None, help="generic | scara_paper | scara_coriolis | FILE.toml")
         command.add_argument("--json", action="store_true", help="print one JSON object")
         command.set_defaults(run=run)
+        if name == "lsq":
+            command.add_argument("--out", default=None, help="write the constant model (MODEL.json, for predict)")
         if name == "reduce":
             command.add_argument("--sn", type=float, default=4.0, help="condition-number bound S_n")
             command.add_argument("--tol", type=float, default=5e-4, help="singular-value change tolerance")
@@ -201,8 +248,8 @@ def build_parser() -> argparse.ArgumentParser:
     identify.set_defaults(run=cmd_identify)
 
     predict = sub.add_parser("predict", help="torques of an identified model on a data file")
-    predict.add_argument("model", help="model.json written by identify")
-    predict.add_argument("data", help="joint data file with the model's joints")
+    predict.add_argument("model", help="model.json written by identify or lsq --out")
+    predict.add_argument("data", help="joint data file with the model's joints (tau columns optional)")
     predict.add_argument("--out", required=True, help="PRED.csv or PRED.parquet (t, tau1..taup)")
     predict.set_defaults(run=cmd_predict)
 
@@ -215,12 +262,29 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    import signal
+    import threading
+
+    from gfid_moo.atomic import Terminated, raise_terminated
+
     args = build_parser().parse_args(argv)
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, raise_terminated)  # finally blocks (temporary files) run
     try:
         return args.run(args)
     except (DataError, StructureError, ValueError, FileNotFoundError, RuntimeError) as err:
         print(f"gfid-moo {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"gfid-moo {args.command}: interrupted (SIGINT)", file=sys.stderr)
+        return 128 + signal.SIGINT
+    except Terminated:
+        print(f"gfid-moo {args.command}: terminated (SIGTERM)", file=sys.stderr)
+        return 128 + signal.SIGTERM
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

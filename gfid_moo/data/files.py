@@ -13,6 +13,9 @@ from gfid_moo.data.joint_data import DataError, JointData
 
 SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
 UNIFORM_RTOL = 1e-3
+# Largest |q|, |dq|, |ddq|, |tau| accepted: far beyond any robot, small enough that squares and
+# products in the regressor and the SVD stay finite.
+MAX_ABS = 1e15
 
 
 def _format(path: Path) -> str:
@@ -20,6 +23,13 @@ def _format(path: Path) -> str:
         return SUFFIXES[path.suffix.lower()]
     except KeyError:
         raise DataError(f"{path}: unknown file type {path.suffix!r}; use .csv or .parquet") from None
+
+
+def check_data_suffix(path) -> Path:
+    """`path` if it names a CSV or Parquet file; DataError naming it otherwise (check before the work)."""
+    path = Path(path)
+    _format(path)
+    return path
 
 
 def _read_table(path: Path) -> pd.DataFrame:
@@ -35,7 +45,7 @@ def _read_table(path: Path) -> pd.DataFrame:
     return frame
 
 
-def _joint_count(frame: pd.DataFrame, path: Path) -> int:
+def _joint_count(frame: pd.DataFrame, path: Path, require_torque: bool = True) -> int:
     counts = {}
     for prefix in ("q", "dq", "ddq", "tau"):
         numbers = sorted(int(m.group(1)) for c in frame.columns if (m := re.fullmatch(rf"{prefix}(\d+)", str(c))))
@@ -43,7 +53,8 @@ def _joint_count(frame: pd.DataFrame, path: Path) -> int:
     p = len(counts["q"])
     if p == 0:
         raise DataError(f"{path}: missing column 'q1' (expected t, q1..qp, dq1..dqp, [ddq1..ddqp], tau1..taup)")
-    for prefix in ("q", "dq", "tau") + (("ddq",) if counts["ddq"] else ()):
+    needed = ("q", "dq") + (("tau",) if require_torque or counts["tau"] else ()) + (("ddq",) if counts["ddq"] else ())
+    for prefix in needed:
         expected = list(range(1, p + 1))
         if counts[prefix] != expected:
             missing = [f"{prefix}{i}" for i in expected if i not in counts[prefix]]
@@ -54,11 +65,28 @@ def _joint_count(frame: pd.DataFrame, path: Path) -> int:
 
 
 def _numeric_column(frame: pd.DataFrame, column: str, path: Path) -> np.ndarray:
-    values = pd.to_numeric(frame[column], errors="coerce").to_numpy(dtype=float)
+    series = frame[column]
+    kind = series.dtype
+    if pd.api.types.is_bool_dtype(kind):
+        raise DataError(f"{path}: column {column!r} holds booleans ({kind}), not numbers")
+    if pd.api.types.is_datetime64_any_dtype(kind) or pd.api.types.is_timedelta64_dtype(kind):
+        raise DataError(f"{path}: column {column!r} holds {kind} values; give numbers (t in seconds)")
+    if kind == object:
+        flags = series.map(lambda v: isinstance(v, (bool, np.bool_))).to_numpy(dtype=bool)
+        if flags.any():
+            row = int(np.flatnonzero(flags)[0])
+            raise DataError(f"{path}: column {column!r} row {row}: '{series.iloc[row]}' is a boolean, not a number")
+    values = pd.to_numeric(series, errors="coerce").to_numpy(dtype=float)
     bad = ~np.isfinite(values)
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
-        raise DataError(f"{path}: column {column!r} row {row}: '{frame[column].iloc[row]}' is not a finite number")
+        raise DataError(f"{path}: column {column!r} row {row}: '{series.iloc[row]}' is not a finite number")
+    if column != "t":
+        large = np.abs(values) > MAX_ABS
+        if large.any():
+            row = int(np.flatnonzero(large)[0])
+            raise DataError(f"{path}: column {column!r} row {row}: {values[row]:.6g} is out of range "
+                            f"(|value| > {MAX_ABS:.0e}; the products of eq. (1) would overflow)")
     return values
 
 
@@ -82,22 +110,30 @@ def _check_time(t_s: np.ndarray, path: Path, uniform: bool) -> None:
         )
 
 
-def read_joint_data(path, n_joints: int | None = None) -> JointData:
-    """Read and validate a joint data file; accelerations are estimated when absent."""
+def read_joint_data(path, n_joints: int | None = None, require_torque: bool = True) -> JointData:
+    """Read and validate a joint data file; accelerations are estimated when absent.
+
+    With require_torque=False a file without tau columns is accepted (e.g. a path to predict
+    torques for): its tau is zeros and meta["torque"] is "absent".
+    """
     path = Path(path)
     frame = _read_table(path)
     if "t" not in frame.columns:
         raise DataError(f"{path}: missing column 't'")
-    p = _joint_count(frame, path)
+    p = _joint_count(frame, path, require_torque)
+    has_torque = "tau1" in frame.columns
     if n_joints is not None and p != n_joints:
         raise DataError(f"{path}: the file has {p} joints, expected {n_joints}")
     t_s = _numeric_column(frame, "t", path)
     _check_time(t_s, path, uniform="ddq1" not in frame.columns)
     signal = {
         prefix: np.column_stack([_numeric_column(frame, f"{prefix}{i}", path) for i in range(1, p + 1)])
-        for prefix in ("q", "dq", "tau") + (("ddq",) if "ddq1" in frame.columns else ())
+        for prefix in ("q", "dq") + (("tau",) if has_torque else ()) + (("ddq",) if "ddq1" in frame.columns else ())
     }
     meta = {"file": str(path)}
+    if not has_torque:
+        signal["tau"] = np.zeros_like(signal["q"])
+        meta["torque"] = "absent"
     if "ddq" not in signal:
         if len(t_s) < 3:
             raise DataError(f"{path}: too few samples ({len(t_s)}) to estimate accelerations")

@@ -18,6 +18,30 @@ class ModelFileError(ValueError):
     """A model file that is corrupt, incomplete or does not fit the data it is used with."""
 
 
+def constant_model(structure: GreyBoxStructure, constants, q_lower, q_upper) -> FuzzyGreyBoxModel:
+    """The constants-only model of eq. (5) (no FLS candidates) as a FuzzyGreyBoxModel, e.g. to save it.
+
+    q_lower, q_upper (p,) are the joint ranges written to the model file (the data's, for lsq).
+    """
+    constants = np.asarray(constants, dtype=float)
+    if constants.shape != (structure.n_unknowns,):
+        raise ValueError(f"constants must have shape ({structure.n_unknowns},) for {structure.label!r}, "
+                         f"got {constants.shape}")
+    # The model needs one FLS candidate (switched off): the first unknown that may be one.
+    candidates = [u for u, unknown in enumerate(structure.unknowns) if unknown.kind != "friction"][:1]
+    if not candidates:
+        raise ValueError(f"structure {structure.label!r} has only friction unknowns; no model file for it")
+    q_lower = np.asarray(q_lower, dtype=float)
+    q_upper = np.asarray(q_upper, dtype=float)
+    q_upper = np.where(q_upper > q_lower, q_upper, q_lower + 1.0)  # a joint that did not move: any range
+    tsk = TSKLayout((1,), -np.ones(1), np.ones(1))
+    layout = FuzzyGreyBoxLayout(structure, tuple(candidates), (0,), q_lower, q_upper, tsk, np.ones(1))
+    shape = (1, tsk.n_inputs, tsk.kmax)
+    fls = TSKPopulation(tsk, np.zeros(shape), np.ones(shape), np.zeros(shape, bool), np.zeros((1, tsk.n_rules)),
+                        np.zeros((1, tsk.n_rules, tsk.n_inputs + 1)))
+    return FuzzyGreyBoxModel(layout, constants.copy(), fls, np.zeros(1, bool))
+
+
 def model_to_dict(model: FuzzyGreyBoxModel, meta: dict | None = None) -> dict:
     layout, tsk, fls = model.layout, model.layout.tsk, model.fls
     inputs = [f"q{j + 1}" for j in layout.input_joints]
@@ -66,9 +90,22 @@ def _require(mapping, key, where):
     return mapping[key]
 
 
+def _check_finite(value, source: str, where: str = "") -> None:
+    """Every number below `value` is finite (json reads NaN, Infinity and 1e999 without complaint)."""
+    if isinstance(value, dict):
+        for key, item in value.items():
+            _check_finite(item, source, f"{where}.{key}" if where else str(key))
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            _check_finite(item, source, f"{where}[{i}]")
+    elif isinstance(value, float) and not np.isfinite(value):
+        raise ModelFileError(f"{source}: key {where!r}: {value} is not a finite number")
+
+
 def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
     if _require(spec, "format", source) != FORMAT:
         raise ModelFileError(f"{source}: format {spec['format']!r} is not {FORMAT!r}")
+    _check_finite({k: v for k, v in spec.items() if k != "meta"}, source)
     st = _require(spec, "structure", source)
     try:
         structure = GreyBoxStructure.from_names(int(_require(st, "n_joints", source)), _require(st, "unknowns", source),
@@ -129,9 +166,11 @@ def save_model(model: FuzzyGreyBoxModel, path, meta: dict | None = None) -> Path
 def load_model(path) -> FuzzyGreyBoxModel:
     path = Path(path)
     try:
-        spec = json.loads(path.read_text())
+        spec = json.loads(path.read_text(encoding="utf-8"))
     except OSError as err:
         raise ModelFileError(f"{path}: cannot read: {err}") from err
+    except UnicodeDecodeError as err:
+        raise ModelFileError(f"{path}: not UTF-8 text: {err}") from err
     except json.JSONDecodeError as err:
         raise ModelFileError(f"{path}: not valid JSON: {err}") from err
     return model_from_dict(spec, source=str(path))

@@ -52,6 +52,14 @@ def gradient_multipliers(structure: GreyBoxStructure, dq: np.ndarray) -> np.ndar
     return v
 
 
+def check_enough_rows(structure: GreyBoxStructure, data: JointData) -> None:
+    """DataError naming the data's source unless its K*p equations can determine the n unknowns."""
+    k, p, n = data.n_samples, data.n_joints, structure.n_unknowns
+    if k * p < n:
+        raise DataError(f"{data.source}: {k} samples x {p} joints give K*p = {k * p} equations, fewer than the "
+                        f"{n} unknowns of structure {structure.label!r}")
+
+
 def regressor_blocks(structure: GreyBoxStructure, data: JointData) -> np.ndarray:
     """A as K blocks of shape (p, n), eq. (6)."""
     return multipliers(structure, data.dq, data.ddq)
