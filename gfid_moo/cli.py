@@ -212,7 +212,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     simulate = sub.add_parser("simulate", help="generate PID-controlled robot data along an exciting path")
-    simulate.add_argument("--robot", default="scara", help="scara | ur5 | panda | double_pendulum | asr_twodof | PATH.urdf")
+    simulate.add_argument("--robot", default="scara",
+                          help="scara | vertical_arm | random_scara:SEED | random_vertical_arm:SEED | ur5 | panda | "
+                               "double_pendulum | asr_twodof | PATH.urdf")
     simulate.add_argument("--samples", type=int, default=55_000)
     simulate.add_argument("--seed", type=int, default=0)
     simulate.add_argument("--out", required=True, help="FILE.csv or FILE.parquet")
