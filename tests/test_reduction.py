@@ -268,3 +268,21 @@ def test_d_optimal_returns_distinct_indices_and_beats_random_log_det():
     assert log_det_information(SCARA, design) > np.mean(random_logdet)
     with pytest.raises(ValueError, match="size must be"):
         greedy_d_optimal(SCARA, 0)
+
+
+@pytest.mark.parametrize("n_threads", [1, 2])
+def test_the_fast_method_picks_what_the_exact_scan_picks_with_a_0_1_velocity_column(n_threads):
+    """Issue 10, item 5: every candidate stays rank-deficient, so nothing may be pruned by an infinite bound."""
+    from gfid_moo.data.joint_data import JointData
+    from gfid_moo.data.simulation import simulate_pid
+    from gfid_moo.greybox.regressor import regressor_blocks
+    from gfid_moo.greybox.structure import load_structure
+    from gfid_moo.robots import load_robot
+
+    data = simulate_pid(load_robot("scara"), n_samples=600, seed=3)
+    dq = data.dq.copy()
+    dq[:, 0] = (dq[:, 0] > 0).astype(float)
+    blocks = regressor_blocks(load_structure("scara_paper", 4), JointData(data.t_s, data.q, dq, data.ddq, data.tau))
+    exact = reduce_training_set(blocks, method="exact")
+    fast = reduce_training_set(blocks, n_threads=n_threads)
+    np.testing.assert_array_equal(fast.selected_, exact.selected_)

@@ -429,6 +429,7 @@ class _Scan:
             np.maximum(lb, theta, out=lb)
         with np.errstate(divide="ignore", invalid="ignore"):
             bound = np.where(ub > 0, lb / np.where(ub > 0, ub, 1.0), np.inf)
+        bound[np.isnan(bound)] = 0.0                   # no bound (e.g. 0/0 on degenerate columns): keep it
         ok = bound <= lim
         return idx[ok], bound[ok]
 
@@ -538,6 +539,14 @@ class _Scan:
                 pools[level + 1] = (np.concatenate([pools[level + 1][0], kept]),
                                     np.concatenate([pools[level + 1][1], b]))
 
+        if limit() == np.inf:
+            # nothing can be pruned yet (no candidate of the top rank r_max, e.g. a 0/1 velocity column leaves
+            # every candidate rank-deficient): the candidates whose bound is inf are evaluated too, as the full
+            # scan evaluates every candidate
+            done = np.zeros(available.size, bool)
+            for idx in found["idx"]:
+                done[idx] = True
+            evaluate(np.flatnonzero(available & ~done))
         return tuple(np.concatenate(found[key]) for key in ("idx", "rank", "kappa"))
 
     def choose(self, gram, available):
