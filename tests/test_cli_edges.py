@@ -310,3 +310,20 @@ def test_sigterm_inside_the_atomic_writer_removes_its_file_without_the_cli(tmp_p
         "    os.kill(os.getpid(), signal.SIGTERM)\n", tmp_path)
     assert done.returncode != 0
     assert list(tmp_path.iterdir()) == []
+
+
+# ---- item 14: no writable numba cache -----------------------------------------------------------
+
+def test_without_a_writable_numba_cache_the_kernels_run_uncached_with_one_line_of_warning(tmp_path):
+    done = run_python(
+        "import numba.core.caching as caching\n"
+        "caching.CacheImpl._locator_classes = []   # what numba finds with a read-only package and no HOME\n"
+        "import numpy as np\n"
+        "from gfid_moo.identification.reduction import reduce_training_set, warm_up\n"
+        "warm_up()\n"
+        "blocks = np.random.default_rng(0).normal(size=(300, 2, 5))\n"
+        "print(len(reduce_training_set(blocks).selected_))\n", tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert int(done.stdout) > 0
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "numba cannot cache" in lines[0]
