@@ -142,38 +142,59 @@ def cmd_reduce(args) -> int:
     return 0
 
 
+def peak_memory_mib() -> float:
+    """Peak resident memory of this process so far [MiB] (Linux ru_maxrss is in KiB)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def cmd_identify(args) -> int:
+    from gfid_moo.atomic import write_text_atomic
     from gfid_moo.data.files import read_joint_data, write_table
     from gfid_moo.greybox.model_file import save_model
-    from gfid_moo.identification.fuzzy_identification import identify
+    from gfid_moo.identification.fuzzy_identification import identify, member_errors
     from gfid_moo.problems.definition import ProblemDefinition
-    from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
 
+    start = time.perf_counter()
     definition = ProblemDefinition.from_toml(args.problem)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: exists and is not a folder")
     data = read_joint_data(args.data) if args.data else None
     test = read_joint_data(args.test, n_joints=data.n_joints if data else None) if args.test else None
     built = definition.build(data, test)
     problem = built.problem
-    print(f"training on {built.training.n_samples} of {built.data.n_samples} samples "
-          f"({problem.consequents} consequents, {problem.encoding} encoding, {problem.n_var} variables)",
+    n_reduced = 0 if built.reduction is None else len(built.reduction.selected_)
+    print(f"{built.data.n_samples} samples: training part {built.training.n_samples}, validation "
+          f"{built.validation.n_samples}, reduced set {n_reduced}, GA fit set {built.fit.n_samples} "
+          f"(at most {problem.max_columns} columns), refit on {built.refit.n_samples}; "
+          f"{problem.consequents} consequents, {problem.encoding} encoding, {problem.n_var} variables",
           file=sys.stderr)
     result = identify(problem, args.algorithm, args.seed, args.evals, args.pop_size, args.tolerance,
-                      verbose=not args.quiet)
-    out = Path(args.out)
+                      verbose=not args.quiet, refit=built.refit, validation=built.validation, test=built.test)
     out.mkdir(parents=True, exist_ok=True)
-    test_data = built.test
-    write_table(result.pareto_table(test_data), out / "pareto.csv")
+    write_table(result.pareto_table(), out / "pareto.csv")
+    constants_only = member_errors([problem.constant_model()], {
+        "training": built.refit, "validation": built.validation, "test": built.test}).iloc[0]
+    chosen = {"F": result.F[result.chosen].tolist(), "fls": result.model.fls_names,
+              "rule": f"fewest MFs + rules within {args.tolerance:.0%} of the best {result.chosen_on} error"}
+    errors = result.chosen_errors()
+    chosen.update({f"{part}_rel_rms_percent": values for part, values in errors.items()})
     summary = {
         "problem": definition.label, "algorithm": args.algorithm, "seed": args.seed, "n_eval": result.n_eval,
-        "seconds": round(result.seconds, 2), "n_training_samples": built.training.n_samples,
-        "chosen": {"F": result.F[result.chosen].tolist(), "fls": result.model.fls_names,
-                   "rule": f"fewest MFs + rules within {args.tolerance:.0%} of the best training error"},
+        "samples": {"data": built.data.n_samples, "training": built.training.n_samples,
+                    "validation": built.validation.n_samples, "reduced": n_reduced, "fit": built.fit.n_samples,
+                    "refit": built.refit.n_samples, "test": 0 if built.test is None else built.test.n_samples},
+        "max_columns": problem.max_columns,
+        "chosen": chosen,
+        "constants_only": {f"{part}_rel_rms_percent": [float(constants_only[c]) for c in constants_only.index
+                                                       if c.startswith(f"{part}_")] for part in errors},
     }
-    if test_data is not None:
-        summary["chosen"]["test_rel_rms_percent"] = relative_rms_percent(result.model.predict(test_data),
-                                                                        test_data.tau).tolist()
-    save_model(result.model, out / "model.json", meta=summary)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    save_model(result.model, out / "model.json", meta=dict(summary))
+    summary["seconds"] = {"search": round(result.seconds, 2), "total": round(time.perf_counter() - start, 2)}
+    summary["peak_memory_mib"] = round(peak_memory_mib(), 1)
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary, indent=2))
     return 0
 

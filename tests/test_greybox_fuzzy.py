@@ -50,7 +50,7 @@ def test_lsq_mode_recovers_the_fls_model_that_generated_the_data(structure_name)
     x, truth = generating_model(layout, probe, seed=3)
     assert truth.fls_names, "the generating model should use at least one FLS"
     measured = JointData(data.t_s, data.q, data.dq, data.ddq, truth.predict(data))
-    problem = GreyBoxFuzzyProblem(layout, measured, np.zeros(layout.structure.n_unknowns), max_column_fraction=1.0,
+    problem = GreyBoxFuzzyProblem(layout, measured, np.zeros(layout.structure.n_unknowns), max_columns=None,
                                   ridge=1e-14, error_estimate="fit")
     fitted = problem.model(x)
     fresh = uniform_data(200, seed=9)
@@ -63,12 +63,12 @@ def test_leave_one_out_errors_equal_refits_without_each_sample():
     rng = np.random.default_rng(6)
     data = uniform_data(30, tau=rng.normal(size=(30, 4)))
     constants = np.zeros(layout.structure.n_unknowns)
-    problem = GreyBoxFuzzyProblem(layout, data, constants, ridge=1e-9, max_column_fraction=1.0)
+    problem = GreyBoxFuzzyProblem(layout, data, constants, ridge=1e-9, max_columns=None)
     x = rng.uniform(problem.xl, problem.xu, (1, problem.n_var))
     loo = problem.torques(problem.decode(x), problem.workspace)[0][0]
     for k in (0, 11, 29):
         rest = data.subset(np.delete(np.arange(30), k))
-        refit = GreyBoxFuzzyProblem(layout, rest, constants, ridge=1e-9, max_column_fraction=1.0).model(x)
+        refit = GreyBoxFuzzyProblem(layout, rest, constants, ridge=1e-9, max_columns=None).model(x)
         np.testing.assert_allclose(loo[k], refit.predict(data.subset([k]))[0], rtol=1e-6, atol=1e-8)
 
 
@@ -198,4 +198,3 @@ def test_chosen_solution_is_the_simplest_within_tolerance():
     F = np.array([[1.00, 0.5, 0.5], [1.03, 0.2, 0.1], [1.04, 0.3, 0.3], [2.0, 0.0, 0.0]])
     assert choose_solution(F, rel_tol=0.05) == 1
     assert choose_solution(F, rel_tol=0.0) == 0
-    assert choose_solution(F, rel_tol=0.05, feasible=[False, False, True, True]) == 2

@@ -202,7 +202,8 @@ def tiny_problem(folder: Path) -> Path:
         write_joint_data(JointData(d.t_s, d.q, d.dq, d.ddq, tau), folder / f"{name}.csv")
     path = folder / "tiny.toml"
     path.write_text('label = "tiny"\n[data]\nfile = "train.csv"\ntest_file = "test.csv"\n'
-                    '[structure]\nname = "scara_paper"\n[reduction]\nenabled = false\n'
+                    '[validation]\nguard = 2\n[structure]\nname = "scara_paper"\n'
+                    '[reduction]\nenabled = false\n'
                     '[fuzzy]\ncandidates = ["D11", "D12", "D112"]\ninputs = ["q2", "q4"]\n'
                     '[identification]\nconsequents = "lsq"\n')
     return path

@@ -6,6 +6,7 @@ from pymoo.operators.mutation.bitflip import BitflipMutation
 from pymoo.operators.sampling.rnd import BinaryRandomSampling
 
 from gfid_moo.algorithms.multi_population_ga import MultiPopulationGA
+from gfid_moo.operators.sampling import GridSampling
 
 ALGORITHMS = ("mpga", "nsga2", "smsemoa", "agemoea2")
 
@@ -28,7 +29,8 @@ def is_binary(problem) -> bool:
 
 def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: int = 4):
     """pymoo's MOEAs get binary operators on Gray-coded problems (two-point crossover 0.8, bit flips, the
-    paper's choice) and their own real-valued defaults otherwise; mpga is the paper's GA (binary only:
+    paper's choice) and their own real-valued defaults otherwise, starting from `GridSampling` on
+    real-encoded grey-box problems; mpga is the paper's GA (binary only:
     wrap real problems with GrayCodedProblem)."""
     if name not in ALGORITHMS:
         raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {name!r}")
@@ -39,6 +41,8 @@ def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: in
             raise ValueError(f"pop_size {pop_size} must be a multiple of n_subpopulations {n_subpopulations}")
         return MultiPopulationGA(n_subpopulations=n_subpopulations, subpopulation_size=pop_size // n_subpopulations)
     operators = {}
+    if hasattr(problem, "layout") and not is_binary(problem):
+        operators = dict(sampling=GridSampling())
     if is_binary(problem):
         operators = dict(sampling=BinaryRandomSampling(), crossover=TwoPointCrossover(prob=0.8),
                          mutation=BitflipMutation(prob=1.0, prob_var=None))

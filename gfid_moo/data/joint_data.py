@@ -57,8 +57,8 @@ class JointData:
         return float(self.t_s[1] - self.t_s[0]) if self.n_samples > 1 else float("nan")
 
     def subset(self, rows) -> "JointData":
-        """The samples at `rows` (indices or a boolean mask), in that order."""
-        rows = np.asarray(rows)
+        """The samples at `rows` (indices, a boolean mask or a slice), in that order."""
+        rows = rows if isinstance(rows, slice) else np.asarray(rows)
         return JointData(
             self.t_s[rows], self.q[rows], self.dq[rows], self.ddq[rows], self.tau[rows],
             source=f"{self.source}[subset]", meta=dict(self.meta),

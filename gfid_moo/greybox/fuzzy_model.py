@@ -16,6 +16,9 @@ from gfid_moo.fuzzy import TSKLayout, TSKPopulation, evaluate, normalised_streng
 from gfid_moo.greybox.regressor import gradient_multipliers, multipliers
 from gfid_moo.greybox.structure import GreyBoxStructure
 
+CHUNK_SAMPLES = 4096
+RIDGE_FLOOR = 1e-14  # relative to a unit-scaled column's squared norm: keeps the normal equations solvable
+
 
 @dataclass(frozen=True, eq=False)
 class FuzzyGreyBoxLayout:
@@ -166,30 +169,35 @@ class LeastSquaresFit:
 
     @staticmethod
     def _fls_columns(layout: FuzzyGreyBoxLayout, fls: TSKPopulation, ws: Workspace, u: int):
-        """Columns (n_fls, K, p, R) of the active rules of FLSs standing for unknown u, packed, and
-        their consequent index (n_fls, R) (-2 for padding). tau_u = sum_r c_r (phi_r W_u + grad phi_r . V_u)."""
+        """Columns (n_fls, K, p, R) of the FLSs standing for unknown u, one per (active rule, relevant
+        input or bias), packed, and their consequent index (n_fls, R) (-2 for padding).
+        tau_u = sum_r c_r (phi_r W_u + grad phi_r . V_u), phi_r = wbar_l x_j (x_0 = 1)."""
         n_fls, n_in = len(fls), layout.tsk.n_inputs
         k, p = ws.tau.shape
-        n_rules = int(fls.rule_active.sum(axis=1).max(initial=0))
-        if n_rules == 0:
+        extended = np.concatenate([np.ones((n_fls, 1), bool), fls.input_relevant], axis=1)
+        valid = (fls.rule_active[:, :, None] & extended[:, None, :]).reshape(n_fls, layout.tsk.n_consequent_genes)
+        width = int(valid.sum(axis=1).max(initial=0))
+        if width == 0:
             return np.zeros((n_fls, k, p, 0)), np.zeros((n_fls, 0), int)
-        rule = np.argsort(~fls.rule_active, axis=1, kind="stable")[:, :n_rules]
-        rule_valid = np.take_along_axis(fls.rule_active, rule, axis=1)
+        position = np.argsort(~valid, axis=1, kind="stable")[:, :width]  # l (n + 1) + j
+        in_use = np.take_along_axis(valid, position, axis=1)
+        rule, inp = position // (n_in + 1), position % (n_in + 1)
         gradient = ws.v is not None and layout.structure.unknowns[u].kind == "inertia"
         strengths = normalised_strengths(fls, ws.x, gradient=gradient)
-        wbar = np.take_along_axis(strengths.wbar, rule[:, None, :], axis=2) * rule_valid[:, None, :]
-        relevant = fls.input_relevant
-        x_ext = np.concatenate([np.ones((n_fls, k, 1)), ws.x[None] * relevant[:, None, :]], axis=2)
-        cols = (wbar[:, :, None, :, None] * x_ext[:, :, None, None, :]) * ws.w[None, :, :, u, None, None]
+        wbar = np.take_along_axis(strengths.wbar, rule[:, None, :], axis=2) * in_use[:, None, :]  # (n_fls, K, R)
+        x_ext = np.concatenate([np.ones((k, 1)), ws.x], axis=1)  # irrelevant inputs are never in use
+        x_j = np.moveaxis(np.take(x_ext, inp, axis=1), 1, 0)  # (n_fls, K, R)
+        cols = (wbar * x_j)[:, :, None, :] * ws.w[None, :, :, u, None]
         if gradient:
             v_u = ws.v[:, :, u, :][:, :, list(layout.input_joints)] * layout.dx_dq  # dD/dx -> tau, (K, p, n)
-            dwbar = np.take_along_axis(strengths.dwbar_dx, rule[:, None, :, None], axis=2)
-            along_v = np.einsum("nkrm,kpm->nkpr", dwbar * rule_valid[:, None, :, None], v_u)
-            cols += along_v[..., None] * x_ext[:, :, None, None, :]
-            cols[..., 1:] += wbar[:, :, None, :, None] * (v_u[None, :, :, None, :] * relevant[:, None, None, None, :])
-        valid = rule_valid[:, :, None] & np.concatenate([np.ones((n_fls, 1), bool), relevant], axis=1)[:, None, :]
-        index = np.where(valid, rule[:, :, None] * (n_in + 1) + np.arange(n_in + 1), -2)
-        return cols.reshape(n_fls, k, p, -1), index.reshape(n_fls, -1)
+            dwbar = np.take_along_axis(strengths.dwbar_dx, rule[:, None, :, None], axis=2)  # (n_fls, K, R, n)
+            along_v = dwbar[:, :, None, :, 0] * v_u[None, :, :, None, 0]
+            for m in range(1, n_in):
+                along_v += dwbar[:, :, None, :, m] * v_u[None, :, :, None, m]
+            cols += along_v * (x_j * in_use[:, None, :])[:, :, None, :]
+            v_ext = np.concatenate([np.zeros((k, p, 1)), v_u], axis=2)
+            cols += wbar[:, :, None, :] * np.moveaxis(np.take(v_ext, inp, axis=2), 2, 0)
+        return cols, np.where(in_use, position, -2)
 
     def solve(self, a: np.ndarray, b: np.ndarray, n_built: np.ndarray, scale: np.ndarray, block: int,
               n_buckets: int = 10) -> tuple[np.ndarray, np.ndarray]:
@@ -213,16 +221,19 @@ class LeastSquaresFit:
         return coef, loo
 
     def _solve_packed(self, a, b, active, scale, block):
+        """Ridge normal equations on unit-scaled columns (padding pinned to 0); the PRESS residuals use the
+        hat matrix's diagonal blocks H_kk = A_k (A'A + ridge)^-1 A_k'."""
         n_ind, rows, n_cols = a.shape
-        pin = np.where(active, np.sqrt(self.ridge), 1.0)
-        augmented = np.concatenate([a / scale[:, None, :], pin[:, None, :] * np.eye(n_cols)[None]], axis=1)
-        rhs = np.concatenate([np.broadcast_to(b, (n_ind, rows)), np.zeros((n_ind, n_cols))], axis=1)
-        q, r = np.linalg.qr(augmented)
-        coef = np.linalg.solve(r, np.einsum("nrc,nr->nc", q, rhs)[:, :, None])[:, :, 0]
+        a_s = a / scale[:, None, :]
+        a_t = a_s.transpose(0, 2, 1)
+        gram = a_t @ a_s
+        gram[:, np.arange(n_cols), np.arange(n_cols)] += np.where(active, max(self.ridge, RIDGE_FLOOR), 1.0)
+        inverse = np.linalg.inv(gram)
+        coef = (inverse @ (a_t @ b)[:, :, None])[:, :, 0]
+        residual = (b - (a_s @ coef[:, :, None])[:, :, 0]).reshape(n_ind, -1, block)
         coef = np.where(active, coef / scale, 0.0)
-        residual = (b - np.einsum("nrc,nc->nr", a, coef)).reshape(n_ind, -1, block)
-        q_top = (q[:, :rows] * active[:, None, :]).reshape(n_ind, -1, block, n_cols)
-        hat = np.einsum("nkic,nkjc->nkij", q_top, q_top)  # H = Q_top Q_top', blocks on the diagonal
+        spread = (a_s @ inverse).reshape(n_ind, -1, block, n_cols)
+        hat = np.einsum("nkic,nkjc->nkij", spread, a_s.reshape(n_ind, -1, block, n_cols))
         loo = np.linalg.solve(np.eye(block) - hat, residual[..., None])[..., 0]
         return coef, loo.reshape(n_ind, rows)
 
@@ -237,6 +248,41 @@ class LeastSquaresFit:
         b = ws.tau.reshape(-1)
         coef, loo = self.solve(design.a, b, design.n_built, scale, ws.tau.shape[1])
         tau = np.einsum("nrc,nc->nr", design.a, coef).reshape((n_ind,) + ws.tau.shape)
+        constants, consequents = self._unpack(layout, design, coef)
+        return FittedModels(constants, consequents, tau, (b - loo).reshape(tau.shape), design.n_columns, design.use)
+
+
+    def fit_streamed(self, layout: FuzzyGreyBoxLayout, premise: TSKPopulation, fls_on: np.ndarray,
+                     data: JointData, chunk_samples: int = CHUNK_SAMPLES) -> "FittedModels":
+        """As `fit`, on all of `data` by normal equations accumulated chunk by chunk (memory O(chunk x
+        columns + columns^2) per model, whatever the number of samples); no column limit, tau=None,
+        tau_loo=None. For the few models chosen after a search, on a training part of any length."""
+        n_ind, n_c = fls_on.shape
+        gram = rhs = design = None
+        unknown_norm2 = np.zeros(layout.structure.n_unknowns)
+        for start in range(0, data.n_samples, chunk_samples):
+            ws = Workspace.of(layout, data.subset(slice(start, start + chunk_samples)))
+            design = self.columns(layout, premise, fls_on, ws)
+            if gram is None:
+                gram = np.zeros((n_ind,) + design.a.shape[2:] * 2)
+                rhs = np.zeros((n_ind, design.a.shape[2]))
+            gram += np.einsum("nrc,nrd->ncd", design.a, design.a)
+            rhs += np.einsum("nrc,r->nc", design.a, ws.tau.reshape(-1))
+            unknown_norm2 += np.einsum("kpu,kpu->u", ws.w, ws.w)
+        active = np.arange(design.a.shape[2])[None, :] < design.n_built[:, None]
+        scale = np.where(design.owner >= 0, np.sqrt(unknown_norm2)[np.maximum(design.owner, 0)], 1.0)
+        scale = np.where(active & (scale > 0), scale, 1.0)
+        system = gram / (scale[:, :, None] * scale[:, None, :])
+        system += np.eye(system.shape[1])[None] * np.where(active, max(self.ridge, RIDGE_FLOOR), 1.0)[:, None, :]
+        coef = np.linalg.solve(system, (rhs / scale)[:, :, None])[:, :, 0]
+        coef = np.where(active, coef / scale, 0.0)
+        constants, consequents = self._unpack(layout, design, coef)
+        return FittedModels(constants, consequents, None, None, design.n_columns, design.use)
+
+    @staticmethod
+    def _unpack(layout: FuzzyGreyBoxLayout, design: "DesignMatrices", coef: np.ndarray):
+        """(constants (N, n), consequents (N n_c, M, n_inputs + 1)) from packed coefficients."""
+        n_ind, n_c = design.use.shape
         constants = np.zeros((n_ind, layout.structure.n_unknowns))
         rows, cols = np.nonzero(design.index == -1)
         constants[rows, design.owner[rows, cols]] = coef[rows, cols]
@@ -246,9 +292,16 @@ class LeastSquaresFit:
         rows, cols = np.nonzero(design.index >= 0)
         consequents[rows, candidate[design.owner[rows, cols]], design.index[rows, cols]] = coef[rows, cols]
         consequents /= np.maximum(layout.output_scale, 1e-300)[None, :, None]
-        shape = (n_ind * n_c, layout.tsk.n_rules, layout.tsk.n_inputs + 1)
-        return FittedModels(constants, consequents.reshape(shape), tau, (b - loo).reshape(tau.shape),
-                            design.n_columns, design.use)
+        return constants, consequents.reshape(n_ind * n_c, layout.tsk.n_rules, layout.tsk.n_inputs + 1)
+
+
+def floats_per_individual(layout: FuzzyGreyBoxLayout, n_samples: int, max_columns: int) -> int:
+    """Largest work array one individual needs on n_samples (design matrix or rule strengths), in floats."""
+    tsk, p = layout.tsk, layout.structure.n_joints
+    gradient = 1 + (tsk.n_inputs if layout.structure.velocity_terms == "christoffel" else 0)
+    per_candidate = n_samples * max(p * (tsk.n_inputs + 1) * tsk.n_rules, 2 * tsk.n_rules * gradient)
+    design = n_samples * p * max(max_columns, layout.structure.n_unknowns)
+    return int(max(design, per_candidate) + n_samples * p * (p + 1))
 
 
 class DesignMatrices(NamedTuple):
@@ -288,10 +341,14 @@ class FuzzyGreyBoxModel:
             raise ValueError(f"a model needs {n_c} FLSs with consequents and fls_on of shape ({n_c},)")
         object.__setattr__(self, "fls_on", self.fls_on & ~self.fls.is_constant)
 
-    def predict(self, data: JointData) -> np.ndarray:
-        """tau (K, p) [N m | N]."""
-        ws = Workspace.of(self.layout, data)
-        return predict_population(self.layout, self.constants[None], self.fls, self.fls_on[None], ws)[0]
+    def predict(self, data: JointData, chunk_samples: int = CHUNK_SAMPLES) -> np.ndarray:
+        """tau (K, p) [N m | N], chunk by chunk (memory independent of K)."""
+        tau = np.empty_like(data.q)
+        for start in range(0, data.n_samples, chunk_samples):
+            rows = slice(start, start + chunk_samples)
+            ws = Workspace.of(self.layout, data.subset(rows))
+            tau[rows] = predict_population(self.layout, self.constants[None], self.fls, self.fls_on[None], ws)[0]
+        return tau
 
     def function_values(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """D_u(q) (K,) of every unknown."""

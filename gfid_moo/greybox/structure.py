@@ -19,6 +19,8 @@ from gfid_moo.toml_file import read_toml
 KINDS = ("inertia", "velocity", "gravity", "friction")
 # independent: the paper's D_ijk of eq. (1); christoffel: C qd = Hdot qd - 1/2 grad_q(qd' H qd) from H(q).
 VELOCITY_TERMS = ("independent", "christoffel")
+# The structure used when none is named (CLI, problem files, Python API): O(p^2) functions, physically consistent.
+DEFAULT_STRUCTURE = "generic_lagrangian"
 
 
 class StructureError(ValueError):

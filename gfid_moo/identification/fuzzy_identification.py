@@ -12,17 +12,22 @@ from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 from gfid_moo.algorithms.factory import make_algorithm
 from gfid_moo.coding.gray_problem import GrayCodedProblem
+from gfid_moo.data.joint_data import JointData
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel
 from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem, relative_rms_percent
 
 
-def choose_solution(F: np.ndarray, rel_tol: float = 0.05, feasible: np.ndarray | None = None) -> int:
-    """The simplest solution (fewest MFs + rules) whose error is within rel_tol of the most precise
-    feasible one; ties go to the lower error (the paper: under the required precision, prefer structure)."""
+def choose_solution(F: np.ndarray, rel_tol: float = 0.05) -> int:
+    """The simplest solution (fewest MFs + rules) whose error F[:, 0] is within rel_tol of the most precise
+    one; ties go to the lower error (the paper: under the required precision, prefer structure). Rows with
+    a non-finite error are never chosen."""
     F = np.asarray(F, dtype=float)
-    ok = np.ones(len(F), bool) if feasible is None else np.asarray(feasible, bool)
+    if not (np.isfinite(rel_tol) and rel_tol >= 0):
+        raise ValueError(f"the tolerance must be a finite number >= 0, got {rel_tol}")
+    ok = np.isfinite(F).all(axis=1) if F.ndim == 2 and len(F) else np.zeros(0, bool)
     if not ok.any():
-        raise ValueError("no feasible solution to choose from")
+        raise ValueError("no solution with a finite error to choose from (are the data's torques finite and "
+                         "of a sensible size?)")
     best = F[ok, 0].min()
     within = ok & (F[:, 0] <= best * (1 + rel_tol) + 1e-12)
     candidates = np.flatnonzero(within)
@@ -52,8 +57,13 @@ class ArchiveCallback(Callback):
         self.history.append((algorithm.evaluator.n_eval, None if self.F is None else self.F.copy()))
 
 
+PARTS = ("training", "validation", "test")
+
+
 @dataclass(frozen=True, eq=False)
 class Identification:
+    """The front found, every member's errors on the data parts, and the chosen model."""
+
     problem: GreyBoxFuzzyProblem
     algorithm: str
     seed: int
@@ -64,42 +74,73 @@ class Identification:
     history: list
     n_eval: int
     seconds: float
+    errors: pd.DataFrame  # per member: relative RMS [%] per joint on each given part
+    chosen_on: str  # "validation" or "training objective"
 
-    def pareto_table(self, test=None) -> pd.DataFrame:
+    def pareto_table(self) -> pd.DataFrame:
         frame = pd.DataFrame(self.F, columns=["error", "mfs_ratio", "rules_ratio"])
         frame["chosen"] = np.arange(len(frame)) == self.chosen
-        if test is not None:
-            for i, x in enumerate(self.X):
-                err = relative_rms_percent(self.problem.model(x).predict(test), test.tau)
-                for j, e in enumerate(err):
-                    frame.loc[i, f"test_rel_rms_tau{j + 1}_percent"] = e
+        frame = pd.concat([frame, self.errors], axis=1)
         return frame.sort_values("error").reset_index(drop=True)
+
+    def chosen_errors(self) -> dict[str, list[float]]:
+        """{part: relative RMS [%] per joint} of the chosen model."""
+        row = self.errors.iloc[self.chosen]
+        return {part: [float(row[c]) for c in self.errors.columns if c.startswith(f"{part}_")]
+                for part in PARTS if any(c.startswith(f"{part}_") for c in self.errors.columns)}
+
+
+def member_errors(models, parts: dict[str, JointData | None]) -> pd.DataFrame:
+    """Relative RMS torque error [%] per joint of every model on every part that has samples."""
+    columns = {}
+    for part, data in parts.items():
+        if data is None or data.n_samples == 0:
+            continue
+        errors = np.array([relative_rms_percent(m.predict(data), data.tau) for m in models])
+        for j in range(data.n_joints):
+            columns[f"{part}_rel_rms_tau{j + 1}_percent"] = errors[:, j]
+    return pd.DataFrame(columns)
 
 
 def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int = 0, n_evals: int = 10_000,
-             pop_size: int = 100, rel_tol: float = 0.05, verbose: bool = False, callback=None) -> Identification:
-    """Minimise the problem's objectives with `algorithm` for n_evals evaluations and choose the model."""
+             pop_size: int = 100, rel_tol: float = 0.05, verbose: bool = False, callback=None, *,
+             refit: JointData | None = None, validation: JointData | None = None,
+             test: JointData | None = None) -> Identification:
+    """Minimise the problem's objectives with `algorithm` for n_evals evaluations, refit every front
+    member's consequents on `refit` (lsq mode; default: the fit set), and choose the simplest model
+    within rel_tol of the best validation error (of the best training objective without validation)."""
+    if not (isinstance(n_evals, (int, np.integer)) and n_evals >= 1):
+        raise ValueError(f"the evaluation budget must be an integer >= 1, got {n_evals!r}")
+    if not (isinstance(pop_size, (int, np.integer)) and pop_size >= 2):
+        raise ValueError(f"the population size must be an integer >= 2, got {pop_size!r}")
+    choose_solution(np.zeros((1, 3)), rel_tol)  # checks the tolerance before the work
     run_problem = problem
     if algorithm == "mpga" and problem.vtype is not bool:
-        run_problem = GrayCodedProblem(problem, n_bits=problem_bits(problem))
+        run_problem = GrayCodedProblem(problem, n_bits=problem.n_bits)
     archive = ArchiveCallback()
     callbacks = [archive] + ([callback] if callback is not None else [])
     start = time.perf_counter()
     result = minimize(run_problem, make_algorithm(algorithm, run_problem, pop_size), ("n_evals", n_evals),
                       seed=seed, verbose=verbose, callback=_Chain(callbacks), copy_algorithm=False)
-    seconds = time.perf_counter() - start
     X, F = archive.X, archive.F
     if X is None:
         raise RuntimeError(f"{algorithm} found no feasible solution in {n_evals} evaluations")
     if run_problem is not problem:
         X = run_problem.decode(X)
-    chosen = choose_solution(F, rel_tol)
-    return Identification(problem, algorithm, seed, X, F, chosen, problem.model(X[chosen]), archive.history,
-                          result.algorithm.evaluator.n_eval, seconds)
-
-
-def problem_bits(problem) -> int:
-    return getattr(problem, "n_bits", None) or 12
+    models = [problem.model(x, refit) for x in X]
+    has_models = all(m is not None for m in models)
+    parts = {"training": refit if refit is not None else getattr(problem, "training", None),
+             "validation": validation, "test": test}
+    errors = member_errors(models, parts) if has_models else pd.DataFrame(index=range(len(X)))
+    on_validation = has_models and validation is not None and validation.n_samples > 0
+    score = F[:, 0].copy()
+    if on_validation:
+        score = np.array([problem.error(m.predict(validation), validation.tau) for m in models])
+    chosen = choose_solution(np.column_stack([score, F[:, 1:]]), rel_tol)
+    seconds = time.perf_counter() - start
+    return Identification(problem, algorithm, seed, X, F, chosen, models[chosen], archive.history,
+                          result.algorithm.evaluator.n_eval, seconds, errors,
+                          "validation" if on_validation else "training objective")
 
 
 class _Chain(Callback):

@@ -35,6 +35,10 @@ from threadpoolctl import threadpool_limits
 from gfid_moo.identification.least_squares import column_rms
 from gfid_moo.identification.reduction_kernels import corrected_bounds, refine, stage1_bounds
 
+DEFAULT_SN = 4.0
+"""S_n of section 4 (the paper's 4)."""
+DEFAULT_TOL = 5e-4
+"""Tolerance of the section-6 stopping rule (the paper's 0.0005)."""
 RANK_RTOL = 1e-6
 """A singular value below RANK_RTOL * sigma_1 counts as zero (Gram eigenvalue below RANK_RTOL**2 * lambda_1)."""
 TIE_RTOL = 1e-12
@@ -597,8 +601,8 @@ class _ExactScan:
 
 def reduce_training_set(
     blocks,
-    sn: float = 4.0,
-    tol: float = 5e-4,
+    sn: float = DEFAULT_SN,
+    tol: float = DEFAULT_TOL,
     scale_columns: bool = True,
     max_blocks: int | None = None,
     method: str = "fast",

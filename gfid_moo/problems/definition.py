@@ -1,142 +1,137 @@
-"""Problem definitions (TOML files in problems/): data, structure, reduction, FLS limits, encoding, mode."""
+"""Problem definitions (TOML files in problems/): data, split, structure, reduction, fit set, FLS limits,
+encoding, mode. Every setting is one field of `ProblemDefinition`: its TOML key, type, allowed values and
+default are written there once, and the reader, the checks and `build` take them from it."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
-from gfid_moo.data.joint_data import JointData
+from gfid_moo.data.joint_data import DataError, JointData
+from gfid_moo.data.split import contiguous_split, evenly_spaced
 from gfid_moo.fuzzy import TSKLayout
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout
 from gfid_moo.greybox.regressor import regressor_blocks
-from gfid_moo.greybox.structure import GreyBoxStructure, load_structure
+from gfid_moo.greybox.structure import DEFAULT_STRUCTURE, GreyBoxStructure, load_structure
 from gfid_moo.identification.least_squares import ConstantModel, fit_constants
-from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem
+from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL
+from gfid_moo.problems.greybox_fuzzy import (
+    CONSEQUENT_MODES, ENCODINGS, ERROR_ESTIMATES, ERROR_MEASURES, GreyBoxFuzzyProblem,
+)
 from gfid_moo.toml_file import read_toml
 
-SCHEMA = {
-    "label": str,
-    "data": {"robot": str, "file": str, "test_file": str, "samples": int, "test_samples": int, "seed": int,
-             "noise": bool},
-    "structure": {"name": str},
-    "reduction": {"enabled": bool, "sn": float, "tol": float},
-    "fuzzy": {"candidates": (list, str), "inputs": (list, str), "mfs_per_input": (int, list),
-              "spread": list, "consequent_range": float, "fls_switch": bool},
-    "encoding": {"type": str, "bits": int},
-    "identification": {"consequents": str, "error": str, "max_column_fraction": float, "ridge": float,
-                       "error_estimate": str},
-}
+FIT_SETS = ("sized", "reduced", "all")
 
 
 class ProblemFileError(ValueError):
     """A problem definition that cannot be used, naming the file and the key."""
 
 
-def _check(spec: dict, schema: dict, source: str, prefix: str = "") -> None:
-    for key, value in spec.items():
-        where = f"{prefix}{key}"
-        if key not in schema:
-            raise ProblemFileError(f"{source}: unknown key {where!r} (known: {', '.join(sorted(schema))})")
-        expected = schema[key]
-        if isinstance(expected, dict):
-            if not isinstance(value, dict):
-                raise ProblemFileError(f"{source}: [{where}] must be a table")
-            _check(value, expected, source, f"{where}.")
-            continue
-        types = expected if isinstance(expected, tuple) else (expected,)
-        if float in types and isinstance(value, int) and not isinstance(value, bool):
-            continue
-        if not isinstance(value, types) or (bool not in types and isinstance(value, bool)):
-            names = " or ".join(t.__name__ for t in types)
-            raise ProblemFileError(f"{source}: {where} must be {names}, got {value!r}")
+def setting(key: str, default, types, choices=None, doc: str = ""):
+    """A field of ProblemDefinition read from TOML key `key` ("table.name"), of `types`, one of `choices`."""
+    types = types if isinstance(types, tuple) else (types,)
+    return field(default=default, metadata={"key": key, "types": types, "choices": choices, "doc": doc})
 
 
 @dataclass(frozen=True)
 class ProblemDefinition:
     """What to identify and how; the defaults are the project's recommended settings."""
 
-    label: str = "problem"
-    robot: str | None = "scara"
-    data_file: str | None = None
-    test_file: str | None = None
-    samples: int = 55_000
-    test_samples: int = 10_000
-    seed: int = 0
-    noise: bool = True
-    structure: str = "generic_lagrangian"
-    reduce: bool = True
-    sn: float = 4.0
-    tol: float = 5e-4
-    candidates: tuple[str, ...] | str = "all"
-    inputs: tuple[str, ...] | str = "all"
-    mfs_per_input: tuple[int, ...] | int = 2
-    spread: tuple[float, float] = (0.05, 1.0)
-    consequent_range: float = 0.5
-    fls_switch: bool = True
-    encoding: str = "real"
-    bits: int = 12
-    consequents: str = "lsq"
-    error: str = "relative_rms"
-    max_column_fraction: float = 0.5
-    ridge: float = 1e-6
-    error_estimate: str = "loo"
+    label: str = setting("label", "problem", str, doc="names outputs; default: the file's stem")
+    robot: str | None = setting("data.robot", "scara", str, doc="simulate this robot (unless data.file)")
+    data_file: str | None = setting("data.file", None, str, doc="training data file, relative to the problem file")
+    test_file: str | None = setting("data.test_file", None, str, doc="test data file (kept apart)")
+    samples: int = setting("data.samples", 55_000, int, doc="simulated training samples")
+    test_samples: int = setting("data.test_samples", 10_000, int, doc="samples of the simulated test path")
+    seed: int = setting("data.seed", 0, int, doc="simulation seed (the test path uses seed + 1)")
+    noise: bool = setting("data.noise", True, bool, doc="measurement noise on the simulated data")
+    validation_fraction: float = setting("validation.fraction", 0.2, float,
+                                         doc="share of the data held out for choosing the model")
+    validation_segments: int = setting("validation.segments", 2, int, doc="contiguous stretches it is split into")
+    validation_guard: int = setting("validation.guard", 25, int,
+                                    doc="samples dropped each side of a stretch (filter support)")
+    structure: str = setting("structure.name", DEFAULT_STRUCTURE, str, doc="structure name or file")
+    reduce: bool = setting("reduction.enabled", True, bool, doc="section-4 reduction of the training part")
+    sn: float = setting("reduction.sn", DEFAULT_SN, float, doc="S_n, section 4")
+    tol: float = setting("reduction.tol", DEFAULT_TOL, float, doc="singular-value tolerance, section 6")
+    fit_set: str = setting("training.fit_set", "sized", str, FIT_SETS,
+                           doc="sized: reduced set + evenly spaced samples, sized for max_columns; "
+                               "reduced: the section-4 set only (the paper); all: every training sample")
+    equations_per_column: float = setting("training.equations_per_column", 10.0, float,
+                                          doc="fit-set equations (samples x joints) per fitted column")
+    max_columns: int = setting("training.max_columns", 200, int, doc="most columns one model may fit")
+    candidates: tuple[str, ...] | str = setting("fuzzy.candidates", "all", (list, str))
+    inputs: tuple[str, ...] | str = setting("fuzzy.inputs", "all", (list, str))
+    mfs_per_input: tuple[int, ...] | int = setting("fuzzy.mfs_per_input", 2, (int, list))
+    spread: tuple[float, float] = setting("fuzzy.spread", (0.05, 1.0), list)
+    consequent_range: float = setting("fuzzy.consequent_range", 0.5, float)
+    fls_switch: bool = setting("fuzzy.fls_switch", True, bool)
+    encoding: str = setting("encoding.type", "real", str, ENCODINGS)
+    bits: int = setting("encoding.bits", 12, int)
+    consequents: str = setting("identification.consequents", "lsq", str, CONSEQUENT_MODES)
+    error: str = setting("identification.error", "relative_rms", str, ERROR_MEASURES)
+    ridge: float = setting("identification.ridge", 1e-6, float)
+    error_estimate: str = setting("identification.error_estimate", "loo", str, ERROR_ESTIMATES)
     source: str = field(default="<defaults>", compare=False)
+
+    @classmethod
+    def settings(cls) -> dict[str, "field"]:
+        """TOML key -> dataclass field of every setting."""
+        return {f.metadata["key"]: f for f in fields(cls) if "key" in f.metadata}
 
     @classmethod
     def from_toml(cls, path) -> "ProblemDefinition":
         path = Path(path)
         spec = read_toml(path, ProblemFileError, "problem")
-        _check(spec, SCHEMA, str(path))
-        data, fuzzy = spec.get("data", {}), spec.get("fuzzy", {})
-        encoding, ident, reduction = spec.get("encoding", {}), spec.get("identification", {}), spec.get("reduction", {})
-        base = cls()
-        tuple_or = lambda v: tuple(v) if isinstance(v, list) else v  # noqa: E731
-        definition = cls(
-            label=spec.get("label", path.stem),
-            robot=data.get("robot", None if "file" in data else base.robot),
-            data_file=_relative(data.get("file"), path), test_file=_relative(data.get("test_file"), path),
-            samples=data.get("samples", base.samples), test_samples=data.get("test_samples", base.test_samples),
-            seed=data.get("seed", base.seed), noise=data.get("noise", base.noise),
-            structure=spec.get("structure", {}).get("name", base.structure),
-            reduce=reduction.get("enabled", True), sn=float(reduction.get("sn", base.sn)),
-            tol=float(reduction.get("tol", base.tol)),
-            candidates=tuple_or(fuzzy.get("candidates", base.candidates)),
-            inputs=tuple_or(fuzzy.get("inputs", base.inputs)),
-            mfs_per_input=tuple_or(fuzzy.get("mfs_per_input", base.mfs_per_input)),
-            spread=tuple(fuzzy.get("spread", base.spread)),
-            consequent_range=float(fuzzy.get("consequent_range", base.consequent_range)),
-            fls_switch=fuzzy.get("fls_switch", base.fls_switch),
-            encoding=encoding.get("type", base.encoding), bits=encoding.get("bits", base.bits),
-            consequents=ident.get("consequents", base.consequents), error=ident.get("error", base.error),
-            max_column_fraction=float(ident.get("max_column_fraction", base.max_column_fraction)),
-            ridge=float(ident.get("ridge", base.ridge)),
-            error_estimate=ident.get("error_estimate", base.error_estimate), source=str(path),
-        )
+        values = {"source": str(path), "label": path.stem}
+        known = cls.settings()
+        tables = {key.split(".")[0] for key in known if "." in key}
+        for key, value in _flatten(spec, tables, str(path)):
+            if key not in known:
+                raise ProblemFileError(f"{path}: unknown key {key!r} (known: {', '.join(sorted(known))})")
+            values[known[key].name] = _typed(value, known[key], f"{path}: {key}")
+        if "data_file" in values and "robot" not in values:
+            values["robot"] = None
+        for name in ("data_file", "test_file"):
+            if values.get(name) is not None:
+                values[name] = _relative(values[name], path)
+        definition = cls(**values)
         definition.validate()
         return definition
 
     def validate(self) -> None:
         src = self.source
-        if self.robot is None and self.data_file is None:
-            raise ProblemFileError(f"{src}: [data] needs robot or file")
-        if self.samples < 10 or self.test_samples < 10:
-            raise ProblemFileError(f"{src}: data.samples and data.test_samples must be >= 10")
-        if not self.sn > 1 or self.tol < 0:
-            raise ProblemFileError(f"{src}: reduction.sn must be > 1 and reduction.tol >= 0")
-        if len(self.spread) != 2 or not 0 < self.spread[0] < self.spread[1]:
-            raise ProblemFileError(f"{src}: fuzzy.spread must be [min, max] with 0 < min < max, got {self.spread}")
-        if not 1 <= self.bits <= 32:
-            raise ProblemFileError(f"{src}: encoding.bits must be in [1, 32], got {self.bits}")
-        for key, value, allowed in (("encoding.type", self.encoding, ("binary", "real")),
-                                    ("identification.consequents", self.consequents, ("lsq", "evolve")),
-                                    ("identification.error", self.error, ("relative_rms", "paper")),
-                                    ("identification.error_estimate", self.error_estimate, ("loo", "fit"))):
-            if value not in allowed:
-                raise ProblemFileError(f"{src}: {key} must be one of {allowed}, got {value!r}")
+        for key, f in self.settings().items():
+            value, choices = getattr(self, f.name), f.metadata["choices"]
+            if choices is not None and value not in choices:
+                raise ProblemFileError(f"{src}: {key} must be one of {choices}, got {value!r}")
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ProblemFileError(f"{src}: {key} must be finite, got {value!r}")
+        checks = (
+            (self.robot is not None or self.data_file is not None, "[data] needs robot or file"),
+            (self.samples >= 10 and self.test_samples >= 10, "data.samples and data.test_samples must be >= 10"),
+            (0 <= self.validation_fraction < 0.9, "validation.fraction must be in [0, 0.9)"),
+            (self.validation_segments >= 1 and self.validation_guard >= 0,
+             "validation.segments must be >= 1 and validation.guard >= 0"),
+            (self.sn > 1 and self.tol >= 0, "reduction.sn must be > 1 and reduction.tol >= 0"),
+            (self.equations_per_column >= 1, "training.equations_per_column must be >= 1"),
+            (self.max_columns >= 1, "training.max_columns must be >= 1"),
+            (self.fit_set != "reduced" or self.reduce, "training.fit_set = 'reduced' needs reduction.enabled"),
+            (len(self.spread) == 2 and all(isinstance(s, (int, float)) for s in self.spread)
+             and 0 < self.spread[0] < self.spread[1], f"fuzzy.spread must be [min, max] with 0 < min < max, "
+                                                       f"got {list(self.spread)}"),
+            (1 <= self.bits <= 32, f"encoding.bits must be in [1, 32], got {self.bits}"),
+            (self.ridge >= 0, f"identification.ridge must be >= 0, got {self.ridge}"),
+            (self.consequent_range > 0, "fuzzy.consequent_range must be > 0"),
+        )
+        for ok, message in checks:
+            if not ok:
+                raise ProblemFileError(f"{src}: {message}")
 
     def load_data(self) -> tuple[JointData, JointData | None]:
-        """(training data, test path or None) as the definition says."""
+        """(data, test path or None) as the definition says."""
         from gfid_moo.data.files import read_joint_data
 
         if self.data_file is not None:
@@ -153,29 +148,57 @@ class ProblemDefinition:
         return data, test
 
     def build(self, data: JointData | None = None, test: JointData | None = None) -> "BuiltProblem":
-        """Reduce the data, fit the constants and make the problem. Data given here replace the file's."""
+        """Split, reduce, size the fit set, fit the constants and make the problem. Data given here
+        replace the file's."""
         if data is None:
             data, default_test = self.load_data()
             test = test if test is not None else default_test
         structure = self._structure(data.n_joints)
-        selected = np.arange(data.n_samples)
+        split = self._split(data)
+        training, validation = data.subset(split.training), data.subset(split.validation)
+        training_blocks = regressor_blocks(structure, training)
         reduction = None
+        reduced = np.arange(0)
         if self.reduce:
             from gfid_moo.identification.reduction import reduce_training_set
 
-            reduction = reduce_training_set(regressor_blocks(structure, data), sn=self.sn, tol=self.tol,
-                                            column_names=structure.names)
-            selected = np.sort(reduction.selected_)
-        training = data.subset(selected)
-        constants = fit_constants(structure, training)
-        layout = self._layout(structure, data, constants)
+            reduction = reduce_training_set(training_blocks, sn=self.sn, tol=self.tol, column_names=structure.names)
+            reduced = np.sort(reduction.selected_)
+        fit_rows = self._fit_rows(structure, training.n_samples, reduced)
+        fit = training.subset(fit_rows)
+        refit = fit if self.fit_set == "reduced" else training
+        constants = fit_constants(structure, refit)
+        layout = self._layout(structure, training, constants, training_blocks)
+        max_columns = min(self.max_columns, int(fit.n_samples * fit.n_joints / self.equations_per_column))
+        if structure.n_unknowns > max_columns:
+            raise ProblemFileError(
+                f"{self.source}: the fit set of {fit.n_samples} samples x {fit.n_joints} joints allows "
+                f"{max_columns} columns at training.equations_per_column = {self.equations_per_column:g}, fewer "
+                f"than the {structure.n_unknowns} unknowns of {structure.label!r}: give more data, a larger "
+                "training.max_columns or a smaller structure")
         problem = GreyBoxFuzzyProblem(
-            layout, training, constants.x_, consequents=self.consequents, encoding=self.encoding,
-            n_bits=self.bits, fls_switch=self.fls_switch, error_measure=self.error,
-            max_column_fraction=self.max_column_fraction, ridge=self.ridge,
-            error_estimate=self.error_estimate, label=self.label,
+            layout, fit, constants.x_, consequents=self.consequents, encoding=self.encoding,
+            n_bits=self.bits, fls_switch=self.fls_switch, error_measure=self.error, max_columns=max_columns,
+            ridge=self.ridge, error_estimate=self.error_estimate, label=self.label,
         )
-        return BuiltProblem(self, problem, data, training, test, constants, reduction)
+        return BuiltProblem(self, problem, data, training, validation, refit, test, constants, reduction)
+
+    def _split(self, data: JointData):
+        try:
+            return contiguous_split(data.n_samples, self.validation_fraction, self.validation_segments,
+                                    self.validation_guard)
+        except DataError as err:
+            raise DataError(f"{data.source}: {err} (settings validation.* of {self.source})") from err
+
+    def _fit_rows(self, structure: GreyBoxStructure, n_training: int, reduced: np.ndarray) -> np.ndarray:
+        """Rows of the training part the GA fits on (eq. 9 per individual)."""
+        if self.fit_set == "reduced":
+            return reduced
+        if self.fit_set == "all":
+            return np.arange(n_training)
+        wanted = math.ceil(self.equations_per_column * self.max_columns / structure.n_joints)
+        spread = evenly_spaced(np.arange(n_training), max(wanted - len(reduced), 0))
+        return np.union1d(reduced, spread)
 
     def _structure(self, n_joints: int) -> GreyBoxStructure:
         name = self.structure
@@ -191,7 +214,8 @@ class ProblemDefinition:
             raise ProblemFileError(f"{self.source}: {key} names {unknown or value!r}, allowed: {allowed} or 'all'")
         return list(value)
 
-    def _layout(self, structure: GreyBoxStructure, data: JointData, constants: ConstantModel) -> FuzzyGreyBoxLayout:
+    def _layout(self, structure: GreyBoxStructure, data: JointData, constants: ConstantModel,
+                blocks: np.ndarray) -> FuzzyGreyBoxLayout:
         fls_kinds = [n for n, u in zip(structure.names, structure.unknowns) if u.kind != "friction"]
         candidates = tuple(structure.index(n) for n in self._names(self.candidates, fls_kinds, "fuzzy.candidates"))
         if not candidates:
@@ -199,20 +223,20 @@ class ProblemDefinition:
         joint_names = [f"q{j + 1}" for j in range(data.n_joints)]
         inputs = tuple(joint_names.index(n) for n in self._names(self.inputs, joint_names, "fuzzy.inputs"))
         mfs = self.mfs_per_input
-        mfs = tuple(mfs) if isinstance(mfs, tuple) else (int(mfs),) * len(inputs)
-        if len(mfs) != len(inputs) or min(mfs) < 1:
-            raise ProblemFileError(f"{self.source}: fuzzy.mfs_per_input needs {len(inputs)} values >= 1, got {mfs}")
+        mfs = tuple(mfs) if isinstance(mfs, tuple) else (mfs,) * len(inputs)
+        if len(mfs) != len(inputs) or not all(isinstance(m, int) and 1 <= m <= 9 for m in mfs):
+            raise ProblemFileError(f"{self.source}: fuzzy.mfs_per_input needs {len(inputs)} integers in [1, 9], "
+                                   f"got {list(mfs)}")
         span = data.q.max(axis=0) - data.q.min(axis=0)
         span = np.where(span > 0, span, 1.0)
         q_lower, q_upper = data.q.min(axis=0) - 0.01 * span, data.q.max(axis=0) + 0.01 * span
         tsk = TSKLayout(mfs, -np.ones(len(inputs)), np.ones(len(inputs)), spread_min_frac=self.spread[0],
                         spread_max_frac=self.spread[1])
         return FuzzyGreyBoxLayout(structure, candidates, inputs, q_lower, q_upper, tsk,
-                                  self._output_scale(structure, data, constants, candidates))
+                                  self._output_scale(structure, data, constants, candidates, blocks))
 
-    def _output_scale(self, structure, data, constants, candidates) -> np.ndarray:
+    def _output_scale(self, structure, data, constants, candidates, blocks) -> np.ndarray:
         """Evolved consequents span consequent_range x max(|constant|, the value that explains its joint's RMS torque)."""
-        blocks = regressor_blocks(structure, data)
         scale = []
         for u in candidates:
             row = structure.unknowns[u].equation
@@ -223,18 +247,48 @@ class ProblemDefinition:
 
 @dataclass(frozen=True, eq=False)
 class BuiltProblem:
+    """A problem and the data parts it was built from (none shares a sample with another)."""
+
     definition: ProblemDefinition
     problem: GreyBoxFuzzyProblem
-    data: JointData
-    training: JointData
+    data: JointData  # the whole record
+    training: JointData  # the training part
+    validation: JointData  # the validation part (0 samples when validation.fraction = 0)
+    refit: JointData  # what the chosen models' consequents are fitted on: the training part, or the reduced set
     test: JointData | None
     constants: ConstantModel
-    reduction: object | None
+    reduction: "ReductionResult | None"  # noqa: F821
+
+    @property
+    def fit(self) -> JointData:
+        """The fit set the GA evaluates on."""
+        return self.problem.training
 
 
-def _relative(value: str | None, path: Path) -> str | None:
-    if value is None:
-        return None
+def _flatten(spec: dict, tables: set[str], source: str):
+    for key, value in spec.items():
+        if isinstance(value, dict):
+            if key not in tables:
+                raise ProblemFileError(f"{source}: unknown table [{key}] (known: {', '.join(sorted(tables))})")
+            for sub, sub_value in value.items():
+                yield f"{key}.{sub}", sub_value
+        elif key in tables:
+            raise ProblemFileError(f"{source}: [{key}] must be a table")
+        else:
+            yield key, value
+
+
+def _typed(value, f, where: str):
+    types = f.metadata["types"]
+    if float in types and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if not isinstance(value, types) or (bool not in types and isinstance(value, bool)):
+        names = " or ".join(t.__name__ for t in types)
+        raise ProblemFileError(f"{where} must be {names}, got {value!r}")
+    return tuple(value) if isinstance(value, list) else value
+
+
+def _relative(value: str, path: Path) -> str:
     candidate = Path(value)
     return str(candidate if candidate.is_absolute() else (path.parent / candidate))
 

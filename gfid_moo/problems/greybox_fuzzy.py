@@ -1,17 +1,20 @@
 """The identification of section 5 as a vectorised pymoo Problem."""
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import numpy as np
 from pymoo.core.problem import Problem
+from threadpoolctl import threadpool_limits
 
 from gfid_moo.coding.gray import GrayCodec
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.fuzzy import TSKPopulation, decode, decode_premise
 from gfid_moo.identification.least_squares import relative_rms_error
 from gfid_moo.greybox.fuzzy_model import (
-    FuzzyGreyBoxLayout, FuzzyGreyBoxModel, LeastSquaresFit, Workspace, predict_population,
+    FuzzyGreyBoxLayout, FuzzyGreyBoxModel, LeastSquaresFit, Workspace, floats_per_individual, predict_population,
 )
 
 CONSEQUENT_MODES = ("lsq", "evolve")
@@ -19,6 +22,7 @@ ENCODINGS = ("binary", "real")
 ERROR_MEASURES = ("relative_rms", "paper")
 OBJECTIVES = ("error", "mfs", "rules")
 ERROR_ESTIMATES = ("loo", "fit")
+MEMORY_BUDGET_FLOATS = 2**24  # 128 MiB of float64 work arrays per evaluated chunk of the population
 
 
 def paper_error(tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
@@ -48,33 +52,42 @@ class GreyBoxFuzzyProblem(Problem):
     in them). encoding = "binary": Gray-coded bits (n_bits per gene); "real": the genes themselves.
     With fls_switch, each candidate has one more gene in [-1, 1] (> 0: use the FLS); without it
     an FLS is only dropped when it has no active rule (the paper).
-    In lsq mode the premise could buy a low training error by over-fitting the few reduced
-    samples, so the error is by default measured on leave-one-sample-out predictions
-    (error_estimate = "loo", PRESS: every sample predicted by the fit made without it; "fit" is
-    the plain training error), and one constraint keeps the number of fitted columns under
-    max_column_fraction of the training equations.
+    In lsq mode the premise could buy a low training error by over-fitting the fit set, so the
+    error is by default measured on leave-one-sample-out predictions (error_estimate = "loo",
+    PRESS: every sample predicted by the fit made without it; "fit" is the plain training error),
+    and one constraint keeps the number of fitted columns at most max_columns (None: no limit).
+    The population is evaluated in chunks whose work arrays stay under MEMORY_BUDGET_FLOATS, so
+    memory does not grow with population size times samples; n_threads chunks at a time (default:
+    up to 2, the cores; the results do not depend on it).
     """
 
     def __init__(self, layout: FuzzyGreyBoxLayout, training: JointData, constants, *,
                  consequents: str = "lsq", encoding: str = "real", n_bits: int = 12,
                  fls_switch: bool = True, error_measure: str = "relative_rms",
-                 max_column_fraction: float = 0.5, ridge: float = 1e-6, error_estimate: str = "loo",
-                 label: str = "greybox_fuzzy"):
+                 max_columns: int | None = None, ridge: float = 1e-6, error_estimate: str = "loo",
+                 label: str = "greybox_fuzzy", n_threads: int | None = None):
         _choice("consequents", consequents, CONSEQUENT_MODES)
         _choice("encoding", encoding, ENCODINGS)
         _choice("error_measure", error_measure, ERROR_MEASURES)
         _choice("error_estimate", error_estimate, ERROR_ESTIMATES)
-        if not 0 < max_column_fraction <= 1:
-            raise ValueError(f"max_column_fraction must be in (0, 1], got {max_column_fraction}")
+        if max_columns is not None and max_columns < 1:
+            raise ValueError(f"max_columns must be >= 1 or None, got {max_columns}")
+        if not (np.isfinite(ridge) and ridge >= 0):
+            raise ValueError(f"ridge must be finite and >= 0, got {ridge}")
         constants = np.asarray(constants, dtype=float)
         if constants.shape != (layout.structure.n_unknowns,):
             raise ValueError(f"constants must have shape ({layout.structure.n_unknowns},), got {constants.shape}")
         self.layout, self.training, self.constants = layout, training, constants
-        self.consequents, self.encoding, self.fls_switch = consequents, encoding, fls_switch
+        self.consequents, self.encoding, self.fls_switch, self.n_bits = consequents, encoding, fls_switch, n_bits
         self.error_measure, self.error_estimate, self.label = error_measure, error_estimate, label
         self.workspace = Workspace.of(layout, training)
         self.fit = LeastSquaresFit(ridge=ridge)
-        self.max_columns = int(max_column_fraction * training.n_samples * training.n_joints)
+        self.max_columns = max_columns or training.n_samples * training.n_joints
+        self.n_threads = min(2, os.cpu_count() or 1) if n_threads is None else int(n_threads)
+        if self.n_threads < 1:
+            raise ValueError(f"n_threads must be >= 1, got {n_threads}")
+        self.chunk_size = max(1, MEMORY_BUDGET_FLOATS // floats_per_individual(layout, training.n_samples,
+                                                                               self.max_columns))
         tsk = layout.tsk
         self.genes_per_fls = tsk.n_premise_genes if consequents == "lsq" else tsk.n_genes
         lower, upper = tsk.gene_bounds(premise_only=consequents == "lsq")
@@ -137,21 +150,38 @@ class GreyBoxFuzzyProblem(Problem):
         return relative_rms_percent(tau, measured).sum(axis=-1)
 
     def _evaluate(self, X, out, *args, **kwargs):
+        chunks = [X[start:start + self.chunk_size] for start in range(0, len(X), self.chunk_size)]
+        if self.n_threads > 1 and len(chunks) > 1:
+            with threadpool_limits(limits=1), ThreadPoolExecutor(self.n_threads) as pool:
+                parts = list(pool.map(self._evaluate_chunk, chunks))
+        else:
+            parts = [self._evaluate_chunk(chunk) for chunk in chunks]
+        out["F"] = np.concatenate([F for F, _ in parts])
+        if self.n_ieq_constr:
+            out["G"] = np.concatenate([G for _, G in parts])
+
+    def _evaluate_chunk(self, X) -> tuple[np.ndarray, np.ndarray | None]:
         decoded = self.decode(X)
         tau, used, n_active, _ = self.torques(decoded, self.workspace)
         mfs, rules = self._structure(decoded, used)
-        out["F"] = np.column_stack([self.error(tau, self.workspace.tau), mfs, rules])
-        if n_active is not None:
-            out["G"] = ((n_active - self.max_columns) / self.max_columns)[:, None]
+        F = np.column_stack([self.error(tau, self.workspace.tau), mfs, rules])
+        if n_active is None:
+            return F, None
+        return F, ((n_active - self.max_columns) / self.max_columns)[:, None]
 
     @staticmethod
     def objval(F) -> np.ndarray:
         """eq. (10): sum_j Err_j + NofMFs / maxNofMFs + NofRules / maxNofRules."""
         return np.asarray(F).sum(axis=-1)
 
-    def model(self, x) -> FuzzyGreyBoxModel:
-        """The identified model of one decision vector (its consequents solved in lsq mode)."""
+    def model(self, x, data: JointData | None = None) -> FuzzyGreyBoxModel:
+        """The identified model of one decision vector. In lsq mode its consequents and constants are
+        solved on `data` (streamed normal equations, any length) or, without it, on the fit set."""
         decoded = self.decode(np.atleast_2d(x)[:1])
+        if self.consequents == "lsq" and data is not None:
+            fitted = self.fit.fit_streamed(self.layout, decoded.fls, decoded.fls_on, data)
+            fls = decoded.fls.with_consequents(fitted.consequents)
+            return FuzzyGreyBoxModel(self.layout, fitted.constants[0], fls, fitted.used[0])
         _, used, _, fitted = self.torques(decoded, self.workspace)
         fls = decoded.fls
         constants = self.constants.copy()

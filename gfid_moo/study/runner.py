@@ -53,7 +53,9 @@ class PymooBenchmark(Problem):
     def _evaluate(self, X, out, *args, **kwargs):
         out.update(self.inner.evaluate(X, return_values_of=list(out), return_as_dictionary=True))
 
-    def model(self, x):
+    n_bits = 12  # binary coding of its real variables for the paper's GA
+
+    def model(self, x, data=None):
         return None
 
 
@@ -92,7 +94,8 @@ def run_one(spec: RunSpec) -> dict:
     built = built_problem(spec.problem)
     problem = built if spec.problem.is_pymoo else built.problem
     with threadpool_limits(limits=1):  # many small BLAS calls; and bit-reproducible across processes
-        result = identify(problem, spec.algorithm, spec.seed, spec.n_evals, spec.pop_size, spec.rel_tol)
+        parts = {} if spec.problem.is_pymoo else dict(refit=built.refit, validation=built.validation)
+        result = identify(problem, spec.algorithm, spec.seed, spec.n_evals, spec.pop_size, spec.rel_tol, **parts)
         test = None if spec.problem.is_pymoo else built.test
         preview = None
         if test is not None and result.model is not None:

@@ -1,0 +1,67 @@
+"""Initial FLSs as the engineer would draw them: evenly spaced MFs on a few inputs of a few candidates.
+
+Uniform random genes give FLSs with MFs at random places and widths, half of them on, on every input of
+every candidate: wide, ill-conditioned models far from any good one. Here every individual switches on
+each candidate FLS with its own probability (drawn per individual in [0, 1/2], so sizes from the
+constants-only model to large ones occur), and an on FLS uses 1-2 inputs, each with 2..k evenly spaced
+MFs (neighbours cross at 0.5) and every rule weight 1; its consequents, when they are genes, start at 0,
+so the FLS starts at its constant (section 5: FLSs and constants evolve together). The centres and
+spreads are jittered, and genes that the structure leaves unused stay uniformly random.
+"""
+from __future__ import annotations
+
+import numpy as np
+from pymoo.core.sampling import Sampling
+
+CROSSING = np.sqrt(1.0 / np.log(2.0))  # sigma / spacing at which neighbouring MFs cross at 0.5
+JITTER = 0.1  # of the spacing, on centres and spreads
+MAX_INPUTS = 2
+
+
+def grid_genes(problem, n_samples: int, random_state: np.random.Generator) -> np.ndarray:
+    """(n_samples, n_genes) real genes of a GreyBoxFuzzyProblem in its gene order."""
+    tsk, n_c = problem.layout.tsk, len(problem.layout.candidates)
+    lower, upper = problem.gene_lower, problem.gene_upper
+    genes = lower + (upper - lower) * random_state.random((n_samples, len(lower)))
+    per_fls = genes.reshape(n_samples, n_c, -1)
+    offset = 1 if problem.fls_switch else 0
+    mf_start = np.concatenate([[0], np.cumsum(tsk.n_mfs)[:-1]])
+    span = tsk.input_upper - tsk.input_lower
+    spread_bounds = (tsk.spread_min_frac * span, tsk.spread_max_frac * span)
+    weights = slice(offset + 3 * tsk.max_n_mfs, offset + 3 * tsk.max_n_mfs + tsk.n_rules)
+    consequents = slice(weights.stop, None)
+    for i in range(n_samples):
+        p_on = 0.5 * random_state.random()
+        for c in range(n_c):
+            fls = per_fls[i, c]
+            switches = slice(offset + 2, weights.start, 3)
+            fls[switches] = tsk.switch_bounds[0] * random_state.random(tsk.max_n_mfs)  # every MF off, near on
+            fls[weights] = 1.0
+            fls[consequents] = 0.0
+            on = i > 0 and random_state.random() < p_on  # individual 0 is the constants-only model
+            if problem.fls_switch:
+                fls[0] = (upper[0] if on else lower[0]) * random_state.random()
+            if not on:
+                continue
+            n_inputs = random_state.integers(1, min(MAX_INPUTS, tsk.n_inputs) + 1)
+            for inp in random_state.choice(tsk.n_inputs, size=n_inputs, replace=False):
+                k = tsk.n_mfs[inp]
+                m = int(random_state.integers(min(2, k), k + 1))
+                spacing = span[inp] / max(m - 1, 1)
+                centres = np.linspace(tsk.input_lower[inp], tsk.input_upper[inp], m) if m > 1 else \
+                    np.array([0.5 * (tsk.input_lower[inp] + tsk.input_upper[inp])])
+                centres = centres + JITTER * spacing * random_state.uniform(-1, 1, m)
+                spreads = CROSSING * 0.5 * spacing * (1 + JITTER * random_state.uniform(-1, 1, m))
+                for j in range(m):
+                    base = offset + 3 * (mf_start[inp] + j)
+                    fls[base] = np.clip(centres[j], tsk.input_lower[inp], tsk.input_upper[inp])
+                    fls[base + 1] = np.clip(spreads[j], spread_bounds[0][inp], spread_bounds[1][inp])
+                    fls[base + 2] = tsk.switch_bounds[1] * random_state.uniform(0.1, 1.0)
+    return per_fls.reshape(n_samples, -1)
+
+
+class GridSampling(Sampling):
+    """pymoo Sampling of `grid_genes` for real-encoded GreyBoxFuzzyProblems."""
+
+    def _do(self, problem, n_samples, *args, random_state=None, **kwargs):
+        return grid_genes(problem, n_samples, random_state)
