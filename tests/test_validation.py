@@ -1,0 +1,147 @@
+"""Issue 8: honest error estimates, a fit set sized for the model, bounded memory."""
+import tracemalloc
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from gfid_moo import GreyBoxFuzzyProblem
+from gfid_moo.data.joint_data import DataError, JointData
+from gfid_moo.data.split import contiguous_split, evenly_spaced
+from gfid_moo.identification.fuzzy_identification import choose_solution, identify
+from gfid_moo.problems import greybox_fuzzy
+from gfid_moo.problems.definition import ProblemDefinition, ProblemFileError
+
+from test_greybox_fuzzy import generating_model, make_layout, uniform_data
+
+
+@settings(max_examples=200, deadline=None)
+@given(n=st.integers(50, 5000), fraction=st.floats(0.01, 0.5), segments=st.integers(1, 5),
+       guard=st.integers(0, 10))
+def test_the_validation_split_never_shares_a_sample_and_keeps_guards(n, fraction, segments, guard):
+    try:
+        split = contiguous_split(n, fraction, segments, guard)
+    except DataError:
+        return  # too short for the request: refused, not silently shrunk
+    train, val = set(split.training), set(split.validation)
+    assert not train & val
+    assert all(abs(t - v) > guard for t in split.training[:50] for v in split.validation[:50]) or guard == 0
+    distance = np.abs(split.training[:, None] - split.validation[None, :]).min() if len(val) else np.inf
+    assert distance > guard
+    assert abs(len(val) - fraction * n) <= segments
+
+
+def test_a_split_too_short_for_its_stretches_is_refused():
+    with pytest.raises(DataError, match="cannot hold 2 validation stretches"):
+        contiguous_split(60, 0.2, 2, 25)
+
+
+def test_evenly_spaced_picks_spread_over_all_samples():
+    picked = evenly_spaced(np.arange(1001), 11)
+    np.testing.assert_array_equal(picked, np.arange(0, 1001, 100))
+
+
+def _lsq_problem(data, **options):
+    layout = make_layout()
+    return GreyBoxFuzzyProblem(layout, data, np.zeros(layout.structure.n_unknowns), **options)
+
+
+def test_a_streamed_refit_equals_the_batched_fit_on_the_same_samples():
+    layout = make_layout()
+    data = uniform_data(300, seed=2)
+    probe = _lsq_problem(data)
+    x, truth = generating_model(layout, probe, seed=4)
+    rng = np.random.default_rng(1)
+    noisy = JointData(data.t_s, data.q, data.dq, data.ddq, truth.predict(data) + 0.01 * rng.normal(size=(300, 4)))
+    problem = _lsq_problem(noisy, ridge=1e-10, max_columns=None)
+    batched, streamed = problem.model(x), problem.model(x, noisy)
+    fresh = uniform_data(100, seed=5)
+    np.testing.assert_allclose(streamed.predict(fresh), batched.predict(fresh), rtol=1e-6, atol=1e-8)
+
+
+def test_the_chosen_model_follows_the_validation_data():
+    layout = make_layout()
+    data = uniform_data(200, seed=3)
+    probe = _lsq_problem(data)
+    _, truth = generating_model(layout, probe, seed=7)
+    measured = JointData(data.t_s, data.q, data.dq, data.ddq, truth.predict(data))
+    problem = _lsq_problem(measured)
+    plain = identify(problem, "nsga2", seed=0, n_evals=300, pop_size=20)
+    assert len(plain.X) > 1
+    other = next(i for i in range(len(plain.X)) if i != plain.chosen
+                 and not np.allclose(plain.errors.iloc[i], plain.errors.iloc[plain.chosen]))
+    validation = uniform_data(150, seed=11)
+    validation = JointData(validation.t_s, validation.q, validation.dq, validation.ddq,
+                           problem.model(plain.X[other]).predict(validation))
+    steered = identify(problem, "nsga2", seed=0, n_evals=300, pop_size=20, validation=validation)
+    assert steered.chosen_on == "validation"
+    np.testing.assert_allclose(steered.model.predict(validation), validation.tau, atol=1e-6)
+    assert steered.chosen != plain.chosen
+
+
+def test_population_evaluation_never_builds_a_population_by_samples_array(monkeypatch):
+    data = uniform_data(400, seed=1, tau=np.random.default_rng(0).normal(size=(400, 4)))
+    monkeypatch.setattr(greybox_fuzzy, "MEMORY_BUDGET_FLOATS", 2**17)  # 1 MiB of work arrays per chunk
+    problem = _lsq_problem(data, n_threads=1)
+    rng = np.random.default_rng(0)
+    X = rng.uniform(problem.xl, problem.xu, (300, problem.n_var))
+    whole = 300 * 400 * 4 * problem.max_columns * 8  # the population x samples x columns design matrix
+    tracemalloc.start()
+    problem.evaluate(X)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert problem.chunk_size < 300
+    assert peak < whole / 20, f"peak {peak / 2**20:.1f} MiB against {whole / 2**20:.0f} MiB for one array"
+
+
+def test_chunked_evaluation_gives_the_same_objectives_and_threads_the_same_bits():
+    data = uniform_data(120, seed=1, tau=np.random.default_rng(0).normal(size=(120, 4)))
+    problem = _lsq_problem(data, n_threads=1)
+    X = np.random.default_rng(2).uniform(problem.xl, problem.xu, (40, problem.n_var))
+    whole = problem.evaluate(X, return_as_dictionary=True)
+    problem.chunk_size = 3
+    chunked = problem.evaluate(X, return_as_dictionary=True)
+    np.testing.assert_allclose(whole["F"], chunked["F"], rtol=1e-12)
+    np.testing.assert_array_equal(whole["G"], chunked["G"])
+    problem.n_threads = 2
+    threaded = problem.evaluate(X, return_as_dictionary=True)
+    np.testing.assert_array_equal(threaded["F"], chunked["F"])
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[validation]\nfraction = 1.5\n", "validation.fraction must be in"),
+    ("[validation]\nsegmnts = 2\n", "unknown key 'validation.segmnts'"),
+    ("[training]\nfit_set = 'most'\n", "training.fit_set must be one of"),
+    ("[training]\nequations_per_column = 0.5\n", "training.equations_per_column must be >= 1"),
+    ("[training]\nfit_set = 'reduced'\n[reduction]\nenabled = false\n", "needs reduction.enabled"),
+    ("[identification]\nridge = -1.0\n", "identification.ridge must be >= 0"),
+    ("[identification]\nridge = nan\n", "identification.ridge must be finite"),
+    ("[reduction]\nsn = inf\n", "reduction.sn must be finite"),
+    ("[fuzzy]\nspread = ['a', 'b']\n", "fuzzy.spread must be"),
+    ("training = 3\n", r"\[training\] must be a table"),
+    ("[trainig]\nfit_set = 'all'\n", r"unknown table \[trainig\]"),
+])
+def test_invalid_settings_name_the_file_and_the_key(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ProblemFileError, match=message) as raised:
+        ProblemDefinition.from_toml(path)
+    assert str(path) in str(raised.value)
+
+
+def test_too_large_a_model_for_the_data_is_refused_before_any_work(tmp_path):
+    path = tmp_path / "small.toml"
+    path.write_text("[validation]\nfraction = 0\n[reduction]\nenabled = false\n[training]\nfit_set = 'all'\n")
+    definition = ProblemDefinition.from_toml(path)
+    data = uniform_data(30)  # 120 equations: 12 columns at 10 per column, fewer than the 12 + 22 unknowns
+    with pytest.raises(ProblemFileError, match="allows 12 columns"):
+        definition.build(data, None)
+
+
+def test_choose_solution_refuses_a_bad_tolerance_and_skips_non_finite_errors():
+    F = np.array([[np.nan, 0.0, 0.0], [2.0, 0.1, 0.1], [np.inf, 0.0, 0.0]])
+    assert choose_solution(F, 0.05) == 1
+    with pytest.raises(ValueError, match="tolerance"):
+        choose_solution(F, -1)
+    with pytest.raises(ValueError, match="finite error"):
+        choose_solution(F[[0, 2]], 0.05)
