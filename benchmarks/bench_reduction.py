@@ -16,7 +16,7 @@ from gfid_moo.data.simulation import simulate_pid
 from gfid_moo.greybox.regressor import regressor_blocks
 from gfid_moo.greybox.structure import load_structure
 from gfid_moo.identification.design import greedy_d_optimal, log_det_information, random_subset
-from gfid_moo.identification.reduction import reduce_training_set
+from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL, reduce_training_set
 from gfid_moo.robots import load_robot
 
 
@@ -31,8 +31,8 @@ def main(argv=None):
     ap.add_argument("--data", help=".npy file of blocks (K, p, n)")
     ap.add_argument("--k", type=int, default=55_000, help="SCARA samples to simulate without --data")
     ap.add_argument("--k-exact", type=int, default=3_000, help="subset size for fast vs exact")
-    ap.add_argument("--sn", type=float, default=4.0)
-    ap.add_argument("--tol", type=float, default=5e-4)
+    ap.add_argument("--sn", type=float, default=DEFAULT_SN)
+    ap.add_argument("--tol", type=float, default=DEFAULT_TOL)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args(argv)
 

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from gfid_moo.data.joint_data import DataError
-from gfid_moo.greybox.structure import StructureError
+from gfid_moo.greybox.structure import DEFAULT_STRUCTURE, StructureError
+from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL
 
 PAPER_TABLE_1 = {
     "D11": 5.0241, "D12": 0.84815, "D14": 0.004001, "D22": 1.1445, "D24": 0.004039, "D33": 130.2521,
@@ -172,20 +173,24 @@ def cmd_identify(args) -> int:
           f"{problem.consequents} consequents, {problem.encoding} encoding, {problem.n_var} variables",
           file=sys.stderr)
     result = identify(problem, args.algorithm, args.seed, args.evals, args.pop_size, args.tolerance,
-                      verbose=not args.quiet, refit=built.refit, validation=built.validation, test=built.test)
+                      verbose=not args.quiet, refit=built.refit, validation=built.validation, test=built.test,
+                      final=built.final)
     out.mkdir(parents=True, exist_ok=True)
     write_table(result.pareto_table(), out / "pareto.csv")
     constants_only = member_errors([problem.constant_model()], {
         "training": built.refit, "validation": built.validation, "test": built.test}).iloc[0]
     chosen = {"F": result.F[result.chosen].tolist(), "fls": result.model.fls_names,
-              "rule": f"fewest MFs + rules within {args.tolerance:.0%} of the best {result.chosen_on} error"}
+              "rule": f"fewest MFs + rules within {args.tolerance:.0%} of the best {result.chosen_on} error",
+              "errors": "training, validation: refitted on the training part; test: the model file, refitted "
+                        f"on {built.final.n_samples} samples (training and validation parts)"}
     errors = result.chosen_errors()
     chosen.update({f"{part}_rel_rms_percent": values for part, values in errors.items()})
     summary = {
         "problem": definition.label, "algorithm": args.algorithm, "seed": args.seed, "n_eval": result.n_eval,
         "samples": {"data": built.data.n_samples, "training": built.training.n_samples,
                     "validation": built.validation.n_samples, "reduced": n_reduced, "fit": built.fit.n_samples,
-                    "refit": built.refit.n_samples, "test": 0 if built.test is None else built.test.n_samples},
+                    "refit": built.refit.n_samples, "final": built.final.n_samples,
+                    "test": 0 if built.test is None else built.test.n_samples},
         "max_columns": problem.max_columns,
         "chosen": chosen,
         "constants_only": {f"{part}_rel_rms_percent": [float(constants_only[c]) for c in constants_only.index
@@ -247,14 +252,16 @@ def build_parser() -> argparse.ArgumentParser:
                             ("reduce", cmd_reduce, "greedy SVD reduction of the training set (section 4)")):
         command = sub.add_parser(name, help=text)
         command.add_argument("data", help="joint data file (.csv or .parquet)")
-        command.add_argument("--structure", default=None, help="generic | scara_paper | scara_coriolis | FILE.toml")
+        command.add_argument("--structure", default=None,
+                             help=f"{DEFAULT_STRUCTURE} (default) | generic | scara_paper | scara_lagrangian | "
+                                  "scara_coriolis | FILE.toml")
         command.add_argument("--json", action="store_true", help="print one JSON object")
         command.set_defaults(run=run)
         if name == "lsq":
             command.add_argument("--out", default=None, help="write the constant model (MODEL.json, for predict)")
         if name == "reduce":
-            command.add_argument("--sn", type=float, default=4.0, help="condition-number bound S_n")
-            command.add_argument("--tol", type=float, default=5e-4, help="singular-value change tolerance")
+            command.add_argument("--sn", type=float, default=DEFAULT_SN, help="condition-number bound S_n")
+            command.add_argument("--tol", type=float, default=DEFAULT_TOL, help="singular-value change tolerance")
             command.add_argument("--out", default=None, help="write the selected samples to this data file")
     identify = sub.add_parser("identify", help="evolve the fuzzy grey-box model (section 5)")
     identify.add_argument("data", nargs="?", default=None, help="training data file (default: as the problem says)")

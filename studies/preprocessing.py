@@ -28,7 +28,7 @@ from gfid_moo.greybox.structure import load_structure
 from gfid_moo.identification.base_parameters import fit_base_parameters
 from gfid_moo.identification.design import greedy_d_optimal, random_subset
 from gfid_moo.identification.least_squares import fit_constants, relative_rms_error
-from gfid_moo.identification.reduction import reduce_training_set, warm_up
+from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL, reduce_training_set, warm_up
 from gfid_moo.robots import load_robot
 from gfid_moo.study.analysis import write_frame
 from gfid_moo.study.figures import save_figure
@@ -112,8 +112,8 @@ def main(argv=None) -> int:
     parser.add_argument("--samples", type=int, default=55_000)
     parser.add_argument("--test-samples", type=int, default=10_000)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--sn", type=float, default=4.0)
-    parser.add_argument("--tol", type=float, default=5e-4)
+    parser.add_argument("--sn", type=float, default=DEFAULT_SN)
+    parser.add_argument("--tol", type=float, default=DEFAULT_TOL)
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -184,9 +184,23 @@ def test_max_blocks_stops_the_selection():
 
 
 def test_all_blocks_selected_reports_exhausted():
-    r = reduce_training_set(SCARA[:8], sn=1.0001)
+    r = reduce_training_set(SCARA[:8], sn=1.0001, max_blocks=8)
     assert r.stop_reason_ == "exhausted"
     np.testing.assert_array_equal(np.sort(r.selected_), np.arange(8))
+
+
+def test_an_sn_the_whole_record_does_not_meet_is_refused_before_the_scan():
+    with pytest.raises(ValueError, match="whole record's condition number .* >= S_n = 1.0001"):
+        reduce_training_set(SCARA[:8], sn=1.0001)
+
+
+def test_two_threads_cope_with_a_part_whose_candidates_are_all_selected(monkeypatch):
+    import gfid_moo.identification.reduction as reduction
+
+    monkeypatch.setattr(reduction, "_SPLIT_MIN", 4)
+    first = reduce_training_set(SCARA[:12], sn=1.0001, max_blocks=12, n_threads=1)
+    second = reduce_training_set(SCARA[:12], sn=1.0001, max_blocks=12, n_threads=2)
+    np.testing.assert_array_equal(first.selected_, second.selected_)
 
 
 NAMES = ["D11", "D12", "D22", "D14", "D24", "D33", "D44", "beta", "D112", "D214", "D3", "f1", "f2", "f3", "f4"]

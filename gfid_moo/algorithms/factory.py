@@ -5,7 +5,7 @@ from pymoo.operators.crossover.pntx import TwoPointCrossover
 from pymoo.operators.mutation.bitflip import BitflipMutation
 from pymoo.operators.sampling.rnd import BinaryRandomSampling
 
-from gfid_moo.algorithms.multi_population_ga import MultiPopulationGA
+from gfid_moo.algorithms.multi_population_ga import DEFAULT_SUBPOPULATIONS, MultiPopulationGA
 from gfid_moo.operators.sampling import GridSampling
 
 ALGORITHMS = ("mpga", "nsga2", "smsemoa", "agemoea2")
@@ -27,7 +27,7 @@ def is_binary(problem) -> bool:
     return problem.vtype is bool
 
 
-def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: int = 4):
+def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: int = DEFAULT_SUBPOPULATIONS):
     """pymoo's MOEAs get binary operators on Gray-coded problems (two-point crossover 0.8, bit flips, the
     paper's choice) and their own real-valued defaults otherwise, starting from `GridSampling` on
     real-encoded grey-box problems; mpga is the paper's GA (binary only:

@@ -20,6 +20,8 @@ from gfid_moo.operators.scalarisation import WeightedSum
 from gfid_moo.operators.selection.sus import StochasticUniversalSampling
 
 
+DEFAULT_SUBPOPULATIONS = 4  # GEATbx default
+
 class MultiPopulationGAOutput(Output):
     """Columns n_gen, n_eval, [cv_min], objval_avg, objval_min, [n_archive]."""
 
@@ -68,7 +70,7 @@ class MultiPopulationGA(Algorithm):
 
     def __init__(
         self,
-        n_subpopulations: int = 4,
+        n_subpopulations: int = DEFAULT_SUBPOPULATIONS,
         subpopulation_size: int = 25,
         sampling=BinaryRandomSampling(),
         fitness=LinearRanking(selective_pressure=1.7),

@@ -144,8 +144,11 @@ STRUCTURE_DIR = Path(__file__).resolve().parent / "structures"
 
 
 def load_structure(name_or_file: str | None, n_joints: int) -> GreyBoxStructure:
-    """A structure by file path, by name of a file in gfid_moo/greybox/structures/, or `generic`."""
-    if name_or_file in (None, "", "generic"):
+    """A structure by file path, by name of a file in gfid_moo/greybox/structures/, `generic` or
+    `generic_lagrangian` (DEFAULT_STRUCTURE, also for None)."""
+    if name_or_file in (None, ""):
+        name_or_file = DEFAULT_STRUCTURE
+    if name_or_file == "generic":
         return GreyBoxStructure.generic(n_joints)
     if name_or_file == "generic_lagrangian":
         return GreyBoxStructure.generic(n_joints, "christoffel")

@@ -74,8 +74,9 @@ class Identification:
     history: list
     n_eval: int
     seconds: float
-    errors: pd.DataFrame  # per member: relative RMS [%] per joint on each given part
+    errors: pd.DataFrame  # per member refitted on the training part: relative RMS [%] per joint on each part
     chosen_on: str  # "validation" or "training objective"
+    model_test_errors: list | None  # the returned model's (refitted on `final`) relative RMS [%] on the test
 
     def pareto_table(self) -> pd.DataFrame:
         frame = pd.DataFrame(self.F, columns=["error", "mfs_ratio", "rules_ratio"])
@@ -84,10 +85,14 @@ class Identification:
         return frame.sort_values("error").reset_index(drop=True)
 
     def chosen_errors(self) -> dict[str, list[float]]:
-        """{part: relative RMS [%] per joint} of the chosen model."""
+        """{part: relative RMS [%] per joint} of the chosen structure refitted on the training part, and on
+        the test part of the returned model."""
         row = self.errors.iloc[self.chosen]
-        return {part: [float(row[c]) for c in self.errors.columns if c.startswith(f"{part}_")]
-                for part in PARTS if any(c.startswith(f"{part}_") for c in self.errors.columns)}
+        errors = {part: [float(row[c]) for c in self.errors.columns if c.startswith(f"{part}_")]
+                  for part in PARTS if any(c.startswith(f"{part}_") for c in self.errors.columns)}
+        if self.model_test_errors is not None:
+            errors["test"] = self.model_test_errors
+        return errors
 
 
 def member_errors(models, parts: dict[str, JointData | None]) -> pd.DataFrame:
@@ -105,10 +110,12 @@ def member_errors(models, parts: dict[str, JointData | None]) -> pd.DataFrame:
 def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int = 0, n_evals: int = 10_000,
              pop_size: int = 100, rel_tol: float = 0.05, verbose: bool = False, callback=None, *,
              refit: JointData | None = None, validation: JointData | None = None,
-             test: JointData | None = None) -> Identification:
+             test: JointData | None = None, final: JointData | None = None) -> Identification:
     """Minimise the problem's objectives with `algorithm` for n_evals evaluations, refit every front
-    member's consequents on `refit` (lsq mode; default: the fit set), and choose the simplest model
-    within rel_tol of the best validation error (of the best training objective without validation)."""
+    member's consequents on `refit` (lsq mode; default: the fit set), choose the simplest model within
+    rel_tol of the best validation error (of the best training objective without validation), and
+    return it refitted on `final` (e.g. training and validation parts together: the validation part
+    often holds motion the training part lacks) or, without `final`, as refitted on `refit`."""
     if not (isinstance(n_evals, (int, np.integer)) and n_evals >= 1):
         raise ValueError(f"the evaluation budget must be an integer >= 1, got {n_evals!r}")
     if not (isinstance(pop_size, (int, np.integer)) and pop_size >= 2):
@@ -137,10 +144,14 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
     if on_validation:
         score = np.array([problem.error(m.predict(validation), validation.tau) for m in models])
     chosen = choose_solution(np.column_stack([score, F[:, 1:]]), rel_tol)
+    model = models[chosen] if final is None or not has_models else problem.model(X[chosen], final)
+    model_test = None
+    if has_models and test is not None and test.n_samples:
+        model_test = [float(e) for e in relative_rms_percent(model.predict(test), test.tau)]
     seconds = time.perf_counter() - start
-    return Identification(problem, algorithm, seed, X, F, chosen, models[chosen], archive.history,
+    return Identification(problem, algorithm, seed, X, F, chosen, model, archive.history,
                           result.algorithm.evaluator.n_eval, seconds, errors,
-                          "validation" if on_validation else "training objective")
+                          "validation" if on_validation else "training objective", model_test)
 
 
 class _Chain(Callback):

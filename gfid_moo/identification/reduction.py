@@ -160,6 +160,19 @@ def _check_settings(k, sn, tol, max_blocks, method, scale_columns):
     return int(max_blocks)
 
 
+def _check_reachable(blocks_s, sn, column_names):
+    """Refuse, before the O(K^2) scan, a bound S_n that the whole record does not meet: a selection is no
+    better conditioned than the record it comes from, so Step 4 would select every block."""
+    flat = blocks_s.reshape(-1, blocks_s.shape[2])
+    lam = np.linalg.eigvalsh(flat.T @ flat)
+    cond = np.sqrt(lam[-1] / lam[0]) if lam[0] > _LAM_RTOL * lam[-1] else np.inf
+    if cond >= sn:
+        what = f"the {blocks_s.shape[2]} unknowns" if column_names is None else f"{len(column_names)} unknowns"
+        raise ValueError(f"the whole record's condition number (scaled columns) is {cond:.4g} >= S_n = {sn:g} for "
+                         f"{what}: no selection can reach S_n; use S_n above {cond:.3g}, a structure with fewer "
+                         "unknowns, or more exciting data")
+
+
 def _check_threads(n_threads):
     if n_threads is None:
         return max(1, min(2, os.cpu_count() or 1))
@@ -439,6 +452,8 @@ class _Scan:
 
     def evaluated(self, gram, available):
         """(idx, rank, kappa) of the candidates evaluated exactly: all within the tie band of the best."""
+        if not available.any():
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
         n = gram.shape[0]
         lam, vec = np.linalg.eigh(gram)
         r = int(np.count_nonzero(lam > _LAM_RTOL * lam[-1]))
@@ -616,7 +631,8 @@ def reduce_training_set(
     tol           bound on the relative change of sigma_max and sigma_min of minA / sqrt(n_blocks) in the
                   last iteration (section 6; the paper uses 0.0005). tol=inf gives the plain Step-4 rule.
     scale_columns divide every column by its RMS before selecting (recommended).
-    max_blocks    hard limit on the number of selected blocks (default K).
+    max_blocks    hard limit on the number of selected blocks (default K; then an S_n that the whole record
+                  does not meet is refused before the scan, which would select every block).
     method        "fast" (branch and bound) or "exact" (full scan); both select the same blocks.
     column_names  optional names of the n columns for error messages.
     n_threads     threads for the fast method (default: up to 2, the cores); the selection does not depend
@@ -625,12 +641,15 @@ def reduce_training_set(
     t0 = time.perf_counter()
     blocks = check_blocks(blocks, column_names)
     k, p, n = blocks.shape
+    unbounded = max_blocks is None
     max_blocks = _check_settings(k, sn, tol, max_blocks, method, scale_columns)
     n_threads = _check_threads(n_threads)
     scale = column_rms(blocks) if scale_columns else np.ones(n)
 
     with threadpool_limits(limits=1), ThreadPoolExecutor(n_threads) as executor:
         blocks_s = blocks / scale if scale_columns else blocks
+        if unbounded:
+            _check_reachable(blocks_s, sn, column_names)
         cond1, rank1 = block_conditions(blocks_s)                      # Step 1
         order = step2_order(cond1, rank1)                              # Step 2
         position = np.empty(k, np.int64)

@@ -167,8 +167,9 @@ class ProblemDefinition:
         fit_rows = self._fit_rows(structure, training.n_samples, reduced)
         fit = training.subset(fit_rows)
         refit = fit if self.fit_set == "reduced" else training
+        final = fit if self.fit_set == "reduced" else data.subset(np.union1d(split.training, split.validation))
         constants = fit_constants(structure, refit)
-        layout = self._layout(structure, training, constants, training_blocks)
+        layout = self._layout(structure, data, training, constants, training_blocks)
         max_columns = min(self.max_columns, int(fit.n_samples * fit.n_joints / self.equations_per_column))
         if structure.n_unknowns > max_columns:
             raise ProblemFileError(
@@ -181,7 +182,7 @@ class ProblemDefinition:
             n_bits=self.bits, fls_switch=self.fls_switch, error_measure=self.error, max_columns=max_columns,
             ridge=self.ridge, error_estimate=self.error_estimate, label=self.label,
         )
-        return BuiltProblem(self, problem, data, training, validation, refit, test, constants, reduction)
+        return BuiltProblem(self, problem, data, training, validation, refit, final, test, constants, reduction)
 
     def _split(self, data: JointData):
         try:
@@ -214,8 +215,9 @@ class ProblemDefinition:
             raise ProblemFileError(f"{self.source}: {key} names {unknown or value!r}, allowed: {allowed} or 'all'")
         return list(value)
 
-    def _layout(self, structure: GreyBoxStructure, data: JointData, constants: ConstantModel,
+    def _layout(self, structure: GreyBoxStructure, data: JointData, training: JointData, constants: ConstantModel,
                 blocks: np.ndarray) -> FuzzyGreyBoxLayout:
+        """Candidates, inputs normalised over the whole record's q range, output scales from the training part."""
         fls_kinds = [n for n, u in zip(structure.names, structure.unknowns) if u.kind != "friction"]
         candidates = tuple(structure.index(n) for n in self._names(self.candidates, fls_kinds, "fuzzy.candidates"))
         if not candidates:
@@ -233,7 +235,7 @@ class ProblemDefinition:
         tsk = TSKLayout(mfs, -np.ones(len(inputs)), np.ones(len(inputs)), spread_min_frac=self.spread[0],
                         spread_max_frac=self.spread[1])
         return FuzzyGreyBoxLayout(structure, candidates, inputs, q_lower, q_upper, tsk,
-                                  self._output_scale(structure, data, constants, candidates, blocks))
+                                  self._output_scale(structure, training, constants, candidates, blocks))
 
     def _output_scale(self, structure, data, constants, candidates, blocks) -> np.ndarray:
         """Evolved consequents span consequent_range x max(|constant|, the value that explains its joint's RMS torque)."""
@@ -254,7 +256,8 @@ class BuiltProblem:
     data: JointData  # the whole record
     training: JointData  # the training part
     validation: JointData  # the validation part (0 samples when validation.fraction = 0)
-    refit: JointData  # what the chosen models' consequents are fitted on: the training part, or the reduced set
+    refit: JointData  # what the front's consequents are fitted on: the training part, or the reduced set
+    final: JointData  # what the returned model is fitted on: training and validation parts, or the reduced set
     test: JointData | None
     constants: ConstantModel
     reduction: "ReductionResult | None"  # noqa: F821

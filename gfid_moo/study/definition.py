@@ -18,13 +18,13 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from gfid_moo.algorithms.factory import ALGORITHMS
+from gfid_moo.algorithms.multi_population_ga import DEFAULT_SUBPOPULATIONS
 from gfid_moo.toml_file import read_toml
 
 PYMOO_PREFIX = "pymoo:"
 KEYS = {"label": str, "problems": list, "algorithms": list, "seeds": (int, list), "n_evals": (int, dict),
         "pop_size": int, "rel_tol": float}
 QUICK_KEYS = set(KEYS) - {"problems"}
-MPGA_SUBPOPULATIONS = 4
 
 
 class StudyFileError(ValueError):
@@ -142,9 +142,9 @@ class StudyDefinition:
             raise StudyFileError(f"{at('seeds')} lists a seed twice: {list(self.seeds)}")
         if self.pop_size < 4:
             raise StudyFileError(f"{at('pop_size')} must be >= 4, got {self.pop_size}")
-        if "mpga" in self.algorithms and self.pop_size % MPGA_SUBPOPULATIONS:
-            raise StudyFileError(f"{at('pop_size')} must be a multiple of {MPGA_SUBPOPULATIONS} for mpga "
-                                 f"({MPGA_SUBPOPULATIONS} subpopulations), got {self.pop_size}")
+        if "mpga" in self.algorithms and self.pop_size % DEFAULT_SUBPOPULATIONS:
+            raise StudyFileError(f"{at('pop_size')} must be a multiple of {DEFAULT_SUBPOPULATIONS} for mpga "
+                                 f"({DEFAULT_SUBPOPULATIONS} subpopulations), got {self.pop_size}")
         if isinstance(self.n_evals, dict):
             keys = [p.key for p in self.problems]
             if sorted(self.n_evals) != sorted(keys):
