@@ -151,7 +151,7 @@ def peak_memory_mib() -> float:
 
 
 def cmd_identify(args) -> int:
-    from gfid_moo.atomic import write_text_atomic
+    from gfid_moo.atomic import check_output_dir, write_text_atomic
     from gfid_moo.data.files import read_joint_data, write_table
     from gfid_moo.greybox.model_file import save_model
     from gfid_moo.identification.fuzzy_identification import identify, member_errors
@@ -159,9 +159,12 @@ def cmd_identify(args) -> int:
 
     start = time.perf_counter()
     definition = ProblemDefinition.from_toml(args.problem)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out}: exists and is not a folder")
+    out = check_output_dir(args.out)
+    for option, value, minimum in (("--evals", args.evals, 1), ("--pop-size", args.pop_size, 2)):
+        if value < minimum:
+            raise ValueError(f"{option} must be >= {minimum}, got {value}")
+    if not (np.isfinite(args.tolerance) and args.tolerance >= 0):
+        raise ValueError(f"--tolerance must be a finite number >= 0, got {args.tolerance}")
     data = read_joint_data(args.data) if args.data else None
     test = read_joint_data(args.test, n_joints=data.n_joints if data else None) if args.test else None
     built = definition.build(data, test)

@@ -1,7 +1,9 @@
 """Issue 8: honest error estimates, a fit set sized for the model, bounded memory."""
+import json
 import tracemalloc
 
 import numpy as np
+import pandas as pd
 import pytest
 from hypothesis import given, settings, strategies as st
 
@@ -145,3 +147,60 @@ def test_choose_solution_refuses_a_bad_tolerance_and_skips_non_finite_errors():
         choose_solution(F, -1)
     with pytest.raises(ValueError, match="finite error"):
         choose_solution(F[[0, 2]], 0.05)
+
+
+@pytest.mark.parametrize("extra, problem_text, message", [
+    (["--evals", "0"], "", "--evals must be >= 1"),
+    (["--evals", "-5"], "", "--evals must be >= 1"),
+    (["--pop-size", "0"], "", "--pop-size must be >= 2"),
+    (["--tolerance", "-1"], "", "--tolerance must be a finite number"),
+    ([], "[fuzzy]\nmfs_per_input = 1000\n", "fuzzy.mfs_per_input must be integers in"),
+    ([], "[fuzzy]\nspread = ['a', 'b']\n", "fuzzy.spread must be"),
+])
+def test_identify_refuses_bad_requests_before_any_work(tmp_path, capsys, extra, problem_text, message):
+    from gfid_moo.cli import main
+
+    problem = tmp_path / "p.toml"
+    problem.write_text(problem_text)
+    assert main(["identify", "--problem", str(problem), "--out", str(tmp_path / "out"), *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_identify_refuses_an_output_path_that_is_a_file(tmp_path, capsys):
+    from gfid_moo.cli import main
+
+    (tmp_path / "p.toml").write_text("")
+    (tmp_path / "taken").write_text("x")
+    assert main(["identify", "--problem", str(tmp_path / "p.toml"), "--out", str(tmp_path / "taken")]) == 2
+    assert "exists and is not a directory" in capsys.readouterr().err
+
+
+def test_identify_reports_training_validation_and_test_errors_and_repeats_its_model_file(tmp_path):
+    from gfid_moo.cli import main
+    from gfid_moo.data.files import write_joint_data
+    from gfid_moo.data.simulation import NoiseModel, random_test_path, simulate_pid
+    from gfid_moo.robots import load_robot
+
+    robot = load_robot("scara")
+    write_joint_data(simulate_pid(robot, n_samples=3000, seed=4, noise=NoiseModel()), tmp_path / "train.csv")
+    write_joint_data(random_test_path(robot, n_samples=500, seed=5), tmp_path / "test.csv")
+    (tmp_path / "p.toml").write_text('[structure]\nname = "scara_lagrangian"\n[validation]\nguard = 10\n'
+                                     '[training]\nmax_columns = 40\n[fuzzy]\nmfs_per_input = 2\n')
+    runs = []
+    for name in ("a", "b"):
+        args = ["identify", str(tmp_path / "train.csv"), "--test", str(tmp_path / "test.csv"), "--problem",
+                str(tmp_path / "p.toml"), "--evals", "200", "--pop-size", "20", "--out", str(tmp_path / name),
+                "--quiet"]
+        assert main(args) == 0
+        runs.append(tmp_path / name)
+    summary = json.loads((runs[0] / "summary.json").read_text())
+    for part in ("training", "validation", "test"):
+        assert len(summary["chosen"][f"{part}_rel_rms_percent"]) == 4
+        assert len(summary["constants_only"][f"{part}_rel_rms_percent"]) == 4
+    assert summary["samples"]["training"] + summary["samples"]["validation"] < 3000  # guards belong to neither
+    assert summary["peak_memory_mib"] > 0 and "search" in summary["seconds"]
+    pareto = pd.read_csv(runs[0] / "pareto.csv")
+    assert {"validation_rel_rms_tau1_percent", "test_rel_rms_tau4_percent", "chosen"} <= set(pareto.columns)
+    assert (runs[0] / "model.json").read_bytes() == (runs[1] / "model.json").read_bytes()

@@ -23,6 +23,7 @@ from gfid_moo.problems.greybox_fuzzy import (
 from gfid_moo.toml_file import read_toml
 
 FIT_SETS = ("sized", "reduced", "all")
+MAX_MFS = 9  # per input: the rule grid grows as the product over inputs
 
 
 class ProblemFileError(ValueError):
@@ -125,6 +126,9 @@ class ProblemDefinition:
             (1 <= self.bits <= 32, f"encoding.bits must be in [1, 32], got {self.bits}"),
             (self.ridge >= 0, f"identification.ridge must be >= 0, got {self.ridge}"),
             (self.consequent_range > 0, "fuzzy.consequent_range must be > 0"),
+            (all(isinstance(m, int) and not isinstance(m, bool) and 1 <= m <= MAX_MFS
+                 for m in np.atleast_1d(np.array(self.mfs_per_input, dtype=object))),
+             f"fuzzy.mfs_per_input must be integers in [1, {MAX_MFS}], got {self.mfs_per_input!r}"),
         )
         for ok, message in checks:
             if not ok:
@@ -226,9 +230,8 @@ class ProblemDefinition:
         inputs = tuple(joint_names.index(n) for n in self._names(self.inputs, joint_names, "fuzzy.inputs"))
         mfs = self.mfs_per_input
         mfs = tuple(mfs) if isinstance(mfs, tuple) else (mfs,) * len(inputs)
-        if len(mfs) != len(inputs) or not all(isinstance(m, int) and 1 <= m <= 9 for m in mfs):
-            raise ProblemFileError(f"{self.source}: fuzzy.mfs_per_input needs {len(inputs)} integers in [1, 9], "
-                                   f"got {list(mfs)}")
+        if len(mfs) != len(inputs):
+            raise ProblemFileError(f"{self.source}: fuzzy.mfs_per_input needs {len(inputs)} values, got {list(mfs)}")
         span = data.q.max(axis=0) - data.q.min(axis=0)
         span = np.where(span > 0, span, 1.0)
         q_lower, q_upper = data.q.min(axis=0) - 0.01 * span, data.q.max(axis=0) + 0.01 * span
