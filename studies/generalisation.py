@@ -75,7 +75,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
         result = identify(problem, "nsga2", 0, evals, 100, refit=built.refit, validation=built.validation,
                           test=test, final=built.final)
         constants = member_errors([problem.constant_model()], {"test": test}).iloc[0].tolist()
-        floor = fit_base_parameters(load_robot(case["robot"]), built.final).predict(test)
+        floor = fit_base_parameters(load_robot(case["robot"]), built.labelled).predict(test)
     return {
         "name": name, "settings": settings(case, evals), "n_joints": built.data.n_joints,
         "fls": result.model.fls_names, "chosen_test_percent": result.chosen_errors()["test"],

@@ -171,7 +171,8 @@ class ProblemDefinition:
         fit_rows = self._fit_rows(structure, training.n_samples, reduced)
         fit = training.subset(fit_rows)
         refit = fit if self.fit_set == "reduced" else training
-        final = fit if self.fit_set == "reduced" else data.subset(np.union1d(split.training, split.validation))
+        labelled = data.subset(np.union1d(split.training, split.validation))
+        final = fit if self.fit_set == "reduced" else labelled
         constants = fit_constants(structure, refit)
         layout = self._layout(structure, data, training, constants, training_blocks)
         max_columns = min(self.max_columns, int(fit.n_samples * fit.n_joints / self.equations_per_column))
@@ -186,7 +187,8 @@ class ProblemDefinition:
             n_bits=self.bits, fls_switch=self.fls_switch, error_measure=self.error, max_columns=max_columns,
             ridge=self.ridge, error_estimate=self.error_estimate, label=self.label,
         )
-        return BuiltProblem(self, problem, data, training, validation, refit, final, test, constants, reduction)
+        return BuiltProblem(self, problem, data, training, validation, labelled, refit, final, test, constants,
+                            reduction)
 
     def _split(self, data: JointData):
         try:
@@ -259,6 +261,7 @@ class BuiltProblem:
     data: JointData  # the whole record
     training: JointData  # the training part
     validation: JointData  # the validation part (0 samples when validation.fraction = 0)
+    labelled: JointData  # training and validation parts together (the guards left out)
     refit: JointData  # what the front's consequents are fitted on: the training part, or the reduced set
     final: JointData  # what the returned model is fitted on: training and validation parts, or the reduced set
     test: JointData | None
