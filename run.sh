@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The main job with embedded defaults: simulate -> Table 1 -> reduction -> baselines (results/preprocessing),
-# then identify with every algorithm and seed -> tables and figures (results/paper_study).
+# then identify with every algorithm and seed -> tables and figures (results/paper_study), then the
+# generalisation benchmark on robots drawn at random (results/generalisation; finished cases are kept).
 # ./run.sh --quick runs only the short variant of the comparison study (results/paper_study_quick).
 source "$(dirname "$0")/venv.sh"
 cd "$root"
@@ -15,3 +16,6 @@ if [ ${#quick[@]} -eq 0 ]; then
     python studies/preprocessing.py
 fi
 python studies/compare_algorithms.py studies/paper_study.toml "${quick[@]}"
+if [ ${#quick[@]} -eq 0 ]; then
+    python studies/generalisation.py
+fi

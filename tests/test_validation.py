@@ -204,3 +204,20 @@ def test_identify_reports_training_validation_and_test_errors_and_repeats_its_mo
     pareto = pd.read_csv(runs[0] / "pareto.csv")
     assert {"validation_rel_rms_tau1_percent", "test_rel_rms_tau4_percent", "chosen"} <= set(pareto.columns)
     assert (runs[0] / "model.json").read_bytes() == (runs[1] / "model.json").read_bytes()
+
+
+def test_grid_sampling_stays_in_bounds_repeats_with_its_seed_and_starts_from_the_constants():
+    from gfid_moo.operators.sampling import GridSampling, grid_genes
+
+    problem = _lsq_problem(uniform_data(60))
+    first = GridSampling().do(problem, 40, random_state=np.random.default_rng(3)).get("X")
+    again = GridSampling().do(problem, 40, random_state=np.random.default_rng(3)).get("X")
+    np.testing.assert_array_equal(first, again)
+    assert np.all(first >= problem.xl) and np.all(first <= problem.xu)
+    genes = grid_genes(problem, 30, np.random.default_rng(0))
+    decoded = problem.decode(genes)
+    assert not decoded.fls_on[0].any()  # individual 0: the constants-only model
+    used = decoded.fls_on[1:] & ~decoded.fls.is_constant.reshape(decoded.fls_on.shape)[1:]
+    assert used.any()
+    relevant = decoded.fls.input_relevant.reshape(30, -1, problem.layout.tsk.n_inputs)[1:][used]
+    assert relevant.sum(axis=1).max() <= 2  # one or two inputs per grid FLS
