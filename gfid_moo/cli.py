@@ -165,6 +165,7 @@ def cmd_identify(args) -> int:
             raise ValueError(f"{option} must be >= {minimum}, got {value}")
     if not (np.isfinite(args.tolerance) and args.tolerance >= 0):
         raise ValueError(f"--tolerance must be a finite number >= 0, got {args.tolerance}")
+    checkpoint = _identify_checkpoint(args, definition, out)
     data = read_joint_data(args.data) if args.data else None
     test = read_joint_data(args.test, n_joints=data.n_joints if data else None) if args.test else None
     built = definition.build(data, test)
@@ -177,7 +178,7 @@ def cmd_identify(args) -> int:
           file=sys.stderr)
     result = identify(problem, args.algorithm, args.seed, args.evals, args.pop_size, args.tolerance,
                       verbose=not args.quiet, refit=built.refit, validation=built.validation, test=built.test,
-                      final=built.final)
+                      final=built.final, checkpoint=checkpoint)
     out.mkdir(parents=True, exist_ok=True)
     write_table(result.pareto_table(), out / "pareto.csv")
     constants_only = member_errors([problem.constant_model()], {
@@ -203,8 +204,32 @@ def cmd_identify(args) -> int:
     summary["seconds"] = {"search": round(result.seconds, 2), "total": round(time.perf_counter() - start, 2)}
     summary["peak_memory_mib"] = round(peak_memory_mib(), 1)
     write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    checkpoint.remove()  # the outputs are written
     print(json.dumps(summary, indent=2))
     return 0
+
+
+def _identify_checkpoint(args, definition, out: Path):
+    """The checkpoint OUT/checkpoint of this run: the settings a resumed run must share (the problem
+    file, every data file by content, algorithm, seed, budget, population size, library versions).
+    One of other settings is refused (CheckpointError), or removed with --restart."""
+    import pymoo
+
+    import gfid_moo
+    from gfid_moo.identification.checkpoint import Checkpoint, file_digest
+
+    files = {"problem": args.problem, "data": args.data, "test": args.test,
+             "problem data.file": definition.data_file, "problem data.test_file": definition.test_file}
+    settings = {f"{name} sha256": file_digest(path) for name, path in files.items() if path and Path(path).is_file()}
+    settings.update(algorithm=args.algorithm, seed=args.seed, n_evals=args.evals, pop_size=args.pop_size,
+                    versions=f"gfid_moo {gfid_moo.__version__}, pymoo {pymoo.__version__}")
+    checkpoint = Checkpoint(out / "checkpoint", settings)
+    if args.restart:
+        checkpoint.remove()
+    checkpoint.check()
+    if checkpoint.exists():
+        print(f"resuming from the checkpoint in {checkpoint.folder}", file=sys.stderr)
+    return checkpoint
 
 
 def cmd_predict(args) -> int:
@@ -276,7 +301,10 @@ def build_parser() -> argparse.ArgumentParser:
     identify.add_argument("--pop-size", type=int, default=100)
     identify.add_argument("--tolerance", type=float, default=0.05,
                           help="choose the simplest model within this relative error of the best")
-    identify.add_argument("--out", required=True, help="output folder: pareto.csv, model.json, summary.json")
+    identify.add_argument("--out", required=True, help="output folder: pareto.csv, model.json, summary.json; "
+                                                       "OUT/checkpoint while running (resumed on a restart)")
+    identify.add_argument("--restart", action="store_true",
+                          help="discard a checkpoint in OUT/checkpoint instead of resuming from it")
     identify.add_argument("--quiet", action="store_true")
     identify.set_defaults(run=cmd_identify)
 

@@ -12,6 +12,7 @@ from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 from gfid_moo.algorithms.factory import make_algorithm
 from gfid_moo.coding.gray_problem import GrayCodedProblem
+from gfid_moo.identification.checkpoint import Checkpoint, CheckpointCallback
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel
 from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem, relative_rms_percent
@@ -110,12 +111,17 @@ def member_errors(models, parts: dict[str, JointData | None]) -> pd.DataFrame:
 def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int = 0, n_evals: int = 10_000,
              pop_size: int = 100, rel_tol: float = 0.05, verbose: bool = False, callback=None, *,
              refit: JointData | None = None, validation: JointData | None = None,
-             test: JointData | None = None, final: JointData | None = None) -> Identification:
+             test: JointData | None = None, final: JointData | None = None,
+             checkpoint: Checkpoint | None = None) -> Identification:
     """Minimise the problem's objectives with `algorithm` for n_evals evaluations, refit every front
     member's consequents on `refit` (lsq mode; default: the fit set), choose the simplest model within
     rel_tol of the best validation error (of the best training objective without validation), and
     return it refitted on `final` (e.g. training and validation parts together: the validation part
-    often holds motion the training part lacks) or, without `final`, as refitted on `refit`."""
+    often holds motion the training part lacks) or, without `final`, as refitted on `refit`.
+
+    With a `checkpoint`, the search saves its state there as it goes and, if the checkpoint holds a
+    state of the same settings, continues from it (the result equals the uninterrupted run's); a
+    state of other settings raises CheckpointError. The caller removes the checkpoint when done."""
     if not (isinstance(n_evals, (int, np.integer)) and n_evals >= 1):
         raise ValueError(f"the evaluation budget must be an integer >= 1, got {n_evals!r}")
     if not (isinstance(pop_size, (int, np.integer)) and pop_size >= 2):
@@ -124,11 +130,22 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
     run_problem = problem
     if algorithm == "mpga" and problem.vtype is not bool:
         run_problem = GrayCodedProblem(problem, n_bits=problem.n_bits)
-    archive = ArchiveCallback()
-    callbacks = [archive] + ([callback] if callback is not None else [])
+    archive, search = ArchiveCallback(), None
+    extra = [callback] if callback is not None else []
+    if checkpoint is not None:
+        checkpoint.settings.update(algorithm=algorithm, seed=int(seed), n_evals=int(n_evals), pop_size=int(pop_size))
+        problems = {"problem": problem, "run_problem": run_problem}
+        saved = checkpoint.load(problems)
+        if saved is not None:
+            search, archive = saved
+        extra.insert(0, CheckpointCallback(checkpoint, archive, problems))
     start = time.perf_counter()
-    result = minimize(run_problem, make_algorithm(algorithm, run_problem, pop_size), ("n_evals", n_evals),
-                      seed=seed, verbose=verbose, callback=_Chain(callbacks), copy_algorithm=False)
+    if search is None:
+        search = make_algorithm(algorithm, run_problem, pop_size)
+    else:  # set up already: minimize continues it (pymoo/optimize.py)
+        search.callback = _Chain([archive] + extra)
+    result = minimize(run_problem, search, ("n_evals", n_evals), seed=seed, verbose=verbose,
+                      callback=_Chain([archive] + extra), copy_algorithm=False)
     X, F = archive.X, archive.F
     if X is None:
         raise RuntimeError(f"{algorithm} found no feasible solution in {n_evals} evaluations")

@@ -1,0 +1,187 @@
+"""Checkpoints of a running identification, so that a stopped or killed `identify` resumes.
+
+A checkpoint is a folder holding `settings.json` (what the run was started with, and their digest) and
+`state.pkl`: the pymoo algorithm object, pickled between two generations, and the archive of the
+non-dominated solutions so far. pymoo 0.6.2 continues a set-up algorithm where it stopped:
+`minimize(problem, algorithm, copy_algorithm=False)` calls `algorithm.setup` only while
+`algorithm.problem is None`, then `algorithm.run()` (pymoo/optimize.py), and the algorithm's random
+generator is part of its state, so a resumed run evaluates exactly what the uninterrupted one would.
+
+The problem itself (its data) is not pickled: it is rebuilt from the same files and put back in
+place of every reference to it (pickle's persistent ids). `front.csv` beside the state holds the
+archive's objectives for a reader while the run goes on.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib
+import io
+import json
+import pickle
+import shutil
+import sys
+import time
+import types
+from pathlib import Path
+
+import numpy as np
+from pymoo.core.callback import Callback
+
+from gfid_moo.atomic import atomic_path, write_text_atomic
+
+STATE_FORMAT = "gfid_moo.identify_checkpoint/1"
+EVERY_GENERATIONS = 10
+EVERY_SECONDS = 30.0
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be used: other settings, or an unreadable state."""
+
+
+def file_digest(path) -> str:
+    """sha256 of a file's bytes (read in chunks)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for chunk in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def _module_attribute(module: str, name: str):
+    return getattr(importlib.import_module(module), name)
+
+
+class _Pickler(pickle.Pickler):
+    def __init__(self, file, problems):
+        super().__init__(file, protocol=pickle.HIGHEST_PROTOCOL)
+        self.problems = problems
+
+    def persistent_id(self, obj):
+        for name, problem in self.problems.items():
+            if obj is problem:
+                return name
+        return None
+
+    def reducer_override(self, obj):
+        """A module-level function decorated without functools.wraps (pymoo's `default_random_state`, e.g.
+        SMS-EMOA's `cv_and_dom_tournament`) is named `...<locals>.wrapper` and cannot be pickled by name:
+        pickle it as the module attribute it is, found by the name of the function it wraps."""
+        if isinstance(obj, types.FunctionType) and "<locals>" in obj.__qualname__:
+            for cell in obj.__closure__ or ():
+                inner = cell.cell_contents
+                if isinstance(inner, types.FunctionType) and "<locals>" not in inner.__qualname__:
+                    module = sys.modules.get(inner.__module__)
+                    if module is not None and getattr(module, inner.__qualname__, None) is obj:
+                        return _module_attribute, (inner.__module__, inner.__qualname__)
+        return NotImplemented
+
+
+class _Unpickler(pickle.Unpickler):
+    def __init__(self, file, problems):
+        super().__init__(file)
+        self.problems = problems
+
+    def persistent_load(self, pid):
+        return self.problems[pid]
+
+
+class Checkpoint:
+    """The checkpoint folder of one identification run and the settings that must match to resume.
+
+    `settings` are JSON values (the caller's: e.g. digests of the problem and data files); `identify`
+    adds its own (algorithm, seed, budget, population size) before it loads or saves."""
+
+    def __init__(self, folder, settings: dict | None = None, every_generations: int = EVERY_GENERATIONS,
+                 every_seconds: float = EVERY_SECONDS):
+        self.folder = Path(folder)
+        self.settings = dict(settings or {})
+        self.every_generations, self.every_seconds = every_generations, every_seconds
+
+    @property
+    def state_path(self) -> Path:
+        return self.folder / "state.pkl"
+
+    @property
+    def settings_path(self) -> Path:
+        return self.folder / "settings.json"
+
+    def digest(self) -> str:
+        return hashlib.sha256(json.dumps(self.settings, sort_keys=True).encode()).hexdigest()
+
+    def exists(self) -> bool:
+        return self.state_path.exists()
+
+    def check(self) -> None:
+        """Raise CheckpointError (naming the folder) if a saved state was made with other settings."""
+        if not self.exists():
+            return
+        try:
+            saved = json.loads(self.settings_path.read_text())
+            saved_settings, saved_digest = saved["settings"], saved["digest"]
+        except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as err:
+            raise CheckpointError(f"{self.folder}: unreadable checkpoint settings ({err}); start afresh with "
+                                  "--restart or remove the folder") from err
+        if saved_digest != self.digest():
+            differ = [f"{k} {saved_settings.get(k)!r} != {v!r}" for k, v in self.settings.items()
+                      if saved_settings.get(k) != v] or ["its digest differs"]
+            raise CheckpointError(f"{self.folder}: a checkpoint of a run with other settings ({', '.join(differ)}); "
+                                  "start afresh with --restart or choose another output folder")
+
+    def load(self, problems: dict):
+        """(algorithm, archive) of the saved state, the problems put back, or None without a state."""
+        self.check()
+        if not self.exists():
+            return None
+        try:
+            with open(self.state_path, "rb") as handle:
+                state = _Unpickler(handle, problems).load()
+            if state["format"] != STATE_FORMAT or state["digest"] != self.digest():
+                raise ValueError("the state does not belong to settings.json")
+        except Exception as err:  # a pickle can fail in many ways; all mean: this state is unusable
+            raise CheckpointError(f"{self.folder}: unusable checkpoint state ({type(err).__name__}: {err}); start "
+                                  "afresh with --restart or remove the folder") from err
+        return state["algorithm"], state["archive"]
+
+    def save(self, algorithm, archive, problems: dict) -> None:
+        """Write settings.json (first) and state.pkl atomically; the state is the algorithm as it will be
+        when the current generation's `advance` returns."""
+        if not self.settings_path.exists():
+            write_text_atomic(self.settings_path, json.dumps({"digest": self.digest(), "settings": self.settings},
+                                                             indent=2, sort_keys=True) + "\n")
+        callback = algorithm.callback
+        algorithm.callback = None  # the callbacks of the resumed run are its own
+        algorithm.n_iter += 1  # pymoo increments it right after the callbacks (Algorithm._post_advance)
+        try:
+            buffer = io.BytesIO()
+            _Pickler(buffer, problems).dump({"format": STATE_FORMAT, "digest": self.digest(),
+                                             "n_eval": int(algorithm.evaluator.n_eval),
+                                             "algorithm": algorithm, "archive": archive})
+        finally:
+            algorithm.n_iter -= 1
+            algorithm.callback = callback
+        with atomic_path(self.state_path) as tmp:
+            tmp.write_bytes(buffer.getvalue())
+        if archive.F is not None:
+            header = ",".join(f"f{i + 1}" for i in range(archive.F.shape[1]))
+            text = io.StringIO()
+            np.savetxt(text, archive.F, delimiter=",", header=header, comments="", fmt="%.17g")
+            write_text_atomic(self.folder / "front.csv", text.getvalue())
+
+    def remove(self) -> None:
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+class CheckpointCallback(Callback):
+    """Saves a checkpoint every `every_generations` generations or `every_seconds` seconds."""
+
+    def __init__(self, checkpoint: Checkpoint, archive, problems: dict):
+        super().__init__()
+        self.checkpoint, self.archive, self.problems = checkpoint, archive, problems
+        self.generations, self.last = 0, time.monotonic()
+
+    def notify(self, algorithm):
+        self.generations += 1
+        if (self.generations >= self.checkpoint.every_generations
+                or time.monotonic() - self.last >= self.checkpoint.every_seconds):
+            self.checkpoint.save(algorithm, self.archive, self.problems)
+            self.generations, self.last = 0, time.monotonic()

@@ -1,0 +1,111 @@
+"""`identify --out DIR` checkpoints as it goes and resumes (issue 10, item 17)."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymoo.core.callback import Callback
+
+import gfid_moo.identification.fuzzy_identification as fuzzy_identification
+from gfid_moo.cli import main
+from gfid_moo.data.files import write_joint_data
+from gfid_moo.data.joint_data import JointData
+
+from conftest import random_joint_data
+
+
+def tiny_problem(folder: Path) -> Path:
+    for name, n, seed in (("train", 120, 0), ("test", 200, 1)):
+        d = random_joint_data(n, 4, seed)
+        tau = 2 * d.ddq + 0.5 * d.dq + (1 + 0.3 * np.cos(d.q[:, [1]])) * d.ddq[:, [0]]
+        write_joint_data(JointData(d.t_s, d.q, d.dq, d.ddq, tau), folder / f"{name}.csv")
+    path = folder / "tiny.toml"
+    path.write_text('label = "tiny"\n[data]\nfile = "train.csv"\ntest_file = "test.csv"\n'
+                    '[validation]\nguard = 2\n[structure]\nname = "scara_paper"\n'
+                    '[reduction]\nenabled = false\n'
+                    '[fuzzy]\ncandidates = ["D11", "D12", "D112"]\ninputs = ["q2", "q4"]\n'
+                    '[identification]\nconsequents = "lsq"\n')
+    return path
+
+
+class StopAt(Callback):
+    """Ctrl-C after `generations` generations."""
+
+    def __init__(self, generations):
+        super().__init__()
+        self.generations, self.seen = generations, 0
+
+    def notify(self, algorithm):
+        self.seen += 1
+        if self.seen == self.generations:
+            raise KeyboardInterrupt
+
+
+def interrupt_identify(monkeypatch, generations):
+    """Let the next `identify` stop after `generations` generations; returns a function that undoes it and
+    makes the following run count its generations (in the returned callback's `seen`)."""
+    real = fuzzy_identification.identify
+    monkeypatch.setattr(fuzzy_identification, "identify",
+                        lambda *args, **kwargs: real(*args, callback=StopAt(generations), **kwargs))
+    counter = StopAt(None)
+
+    def restore():
+        monkeypatch.setattr(fuzzy_identification, "identify",
+                            lambda *args, **kwargs: real(*args, callback=counter, **kwargs))
+        return counter
+
+    return restore
+
+
+def identify_argv(problem, out, algorithm="nsga2", seed=0, evals=400):
+    return ["identify", "--problem", str(problem), "--algorithm", algorithm, "--seed", str(seed),
+            "--evals", str(evals), "--pop-size", "20", "--out", str(out), "--quiet"]
+
+
+@pytest.mark.parametrize("algorithm", ["nsga2", "mpga", "smsemoa", "agemoea2"])
+def test_an_interrupted_identify_resumes_to_the_same_model_file(tmp_path, monkeypatch, capsys, algorithm):
+    problem = tiny_problem(tmp_path)
+    assert main(identify_argv(problem, tmp_path / "whole", algorithm)) == 0
+    assert not (tmp_path / "whole" / "checkpoint").exists()  # removed once the outputs are written
+    restore = interrupt_identify(monkeypatch, generations=15)  # 20 generations; a checkpoint at 10
+    assert main(identify_argv(problem, tmp_path / "parts", algorithm)) == 130
+    checkpoint = tmp_path / "parts" / "checkpoint"
+    assert (checkpoint / "state.pkl").exists() and (checkpoint / "front.csv").exists()
+    assert json.loads((checkpoint / "settings.json").read_text())["settings"]["algorithm"] == algorithm
+    assert not (tmp_path / "parts" / "model.json").exists()
+    counter = restore()
+    capsys.readouterr()
+    assert main(identify_argv(problem, tmp_path / "parts", algorithm)) == 0
+    assert counter.seen == 10  # generations 11 to 20: it went on from the checkpoint
+    assert f"resuming from the checkpoint in {checkpoint}" in capsys.readouterr().err
+    assert (tmp_path / "parts" / "model.json").read_bytes() == (tmp_path / "whole" / "model.json").read_bytes()
+    assert (tmp_path / "parts" / "pareto.csv").read_bytes() == (tmp_path / "whole" / "pareto.csv").read_bytes()
+    assert not checkpoint.exists()
+
+
+def test_a_checkpoint_of_other_settings_is_refused_naming_the_folder_unless_restart(tmp_path, monkeypatch, capsys):
+    problem = tiny_problem(tmp_path)
+    restore = interrupt_identify(monkeypatch, generations=12)
+    assert main(identify_argv(problem, tmp_path / "out", seed=0)) == 130
+    restore()
+    capsys.readouterr()
+    assert main(identify_argv(problem, tmp_path / "out", seed=1)) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and str(tmp_path / "out" / "checkpoint") in err and "seed 0 != 1" in err
+    assert main(identify_argv(problem, tmp_path / "out", seed=1) + ["--restart"]) == 0
+    assert not (tmp_path / "out" / "checkpoint").exists()
+    assert main(identify_argv(problem, tmp_path / "fresh", seed=1)) == 0
+    assert (tmp_path / "out" / "model.json").read_bytes() == (tmp_path / "fresh" / "model.json").read_bytes()
+
+
+def test_a_changed_data_file_is_refused_when_resuming(tmp_path, monkeypatch, capsys):
+    problem = tiny_problem(tmp_path)
+    restore = interrupt_identify(monkeypatch, generations=12)
+    assert main(identify_argv(problem, tmp_path / "out")) == 130
+    restore()
+    train = tmp_path / "train.csv"
+    train.write_text(train.read_text().replace("0.0", "0.00", 1))
+    capsys.readouterr()
+    assert main(identify_argv(problem, tmp_path / "out")) == 2
+    err = capsys.readouterr().err
+    assert "checkpoint" in err and "problem data.file sha256" in err
