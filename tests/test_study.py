@@ -223,3 +223,56 @@ def test_a_greybox_study_writes_the_best_model_and_the_papers_tables(tmp_path):
     assert list(table.index) == [f"# MFs for q{j}" for j in range(1, 5)]
     assert table.loc[["# MFs for q1", "# MFs for q3"]].eq(0).all().all()
     assert analysis.runs.shape[0] == 4 and analysis.tests.shape[0] == 2
+
+
+# ---- run files with valid keys but bad contents (issue 10, item 11) ------------------------------
+BAD_CONTENTS = {
+    "a string in history": ("history", [[100, [["a", "b"]]]], "history[0] front"),
+    "history not pairs": ("history", [1, 2], "history[0]"),
+    "strings in F": ("F", [["x", "y"]], "F must be"),
+    "booleans in F": ("F", [[True, False]], "F must be"),
+    "F of the wrong width": ("F", [[1.0, 2.0, 3.0]], "F must be a (n, 2)"),
+    "chosen a string": ("chosen", "0", "chosen"),
+    "n_eval a float": ("n_eval", 1.5, "n_eval"),
+    "objectives a string": ("objectives", "f1", "objectives"),
+    "log_objectives out of range": ("log_objectives", [5], "log_objectives"),
+    "settings a list": ("settings", [], "settings"),
+    "test of strings": ("test", {"rel_rms_percent": ["a"], "t_s": [0.0], "tau": [[1.0]], "predicted": [[1.0]]},
+                        "test.rel_rms_percent"),
+    "a broken model": ("model", {"format": "gfid_moo.model/1", "structure": 3}, "model"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_CONTENTS))
+def test_a_run_file_with_bad_contents_is_refused_naming_file_and_key(tmp_path, case):
+    import json
+
+    from gfid_moo.study.runner import RunFileError
+
+    study = load_study(write_study(tmp_path, ZDT_STUDY.format(seeds=1, n_evals=100).replace('"mpga", ', "")))
+    run_study(study, tmp_path, scheduler="serial", progress=False)
+    path = tmp_path / "runs" / "zdt1__nsga2__seed0.json"
+    key, value, words = BAD_CONTENTS[case]
+    record = json.loads(path.read_text())
+    record[key] = value
+    path.write_text(json.dumps(record))
+    with pytest.raises(RunFileError) as error:
+        read_run(path)
+    assert str(path) in str(error.value) and words in str(error.value)
+
+
+def test_a_run_file_with_a_string_in_history_is_redone_and_the_analysis_does_not_fail(tmp_path):
+    import json
+
+    study = load_study(write_study(tmp_path, ZDT_STUDY.format(seeds=1, n_evals=100)))
+    run_study(study, tmp_path, scheduler="serial", progress=False)
+    path = tmp_path / "runs" / "zdt1__nsga2__seed0.json"
+    good = path.read_bytes()
+    record = json.loads(good)
+    record["history"][0][1][0][0] = "not a number"
+    path.write_text(json.dumps(record))
+    analysis = analyse(study, tmp_path)  # the bad file is left out, not an error
+    assert analysis.missing == ["zdt1__nsga2__seed0"] and len(analysis.runs) == 1
+    again = run_study(study, tmp_path, scheduler="serial", progress=False)
+    assert [p for p, _ in again.corrupt] == [path] and "history[0] front" in again.corrupt[0][1]
+    assert again.ran == ["zdt1__nsga2__seed0"] and path.read_bytes() == good

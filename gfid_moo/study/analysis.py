@@ -198,7 +198,7 @@ def load_runs(study: StudyDefinition, out) -> tuple[list[RunResult], list[str]]:
         try:
             timing = read_json(timing_path(out, spec))
             seconds, build_seconds = float(timing["seconds"]), float(timing.get("build_seconds", np.nan))
-        except (OSError, ValueError, KeyError):
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):  # timing is optional
             pass
         runs.append(RunResult(spec.name, spec.problem.key, spec.algorithm, spec.seed, record, seconds, build_seconds))
     return runs, missing
