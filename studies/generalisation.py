@@ -31,8 +31,9 @@ import numpy as np
 import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
-SCARA_SEEDS = range(101, 111)
-ARM_SEEDS = range(201, 206)
+# Seeds never used while the problem files were written (development used SCARAs 1-5, 101-110 and arm 201).
+SCARA_SEEDS = range(1001, 1011)
+ARM_SEEDS = range(2001, 2006)
 TARGETS = {"scara": 0.5, "vertical_arm": 1.0, "double_pendulum": 1.0}  # max test error per joint [%]
 
 
