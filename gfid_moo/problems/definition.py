@@ -160,6 +160,8 @@ class ProblemDefinition:
         structure = self._structure(data.n_joints)
         split = self._split(data)
         training, validation = data.subset(split.training), data.subset(split.validation)
+        if self.fit_set != "reduced":  # the fit set's size is known before the reduction
+            self._column_limit(structure, min(training.n_samples, self._wanted(structure)), data.n_joints)
         training_blocks = regressor_blocks(structure, training)
         reduction = None
         reduced = np.arange(0)
@@ -168,20 +170,13 @@ class ProblemDefinition:
 
             reduction = reduce_training_set(training_blocks, sn=self.sn, tol=self.tol, column_names=structure.names)
             reduced = np.sort(reduction.selected_)
-        fit_rows = self._fit_rows(structure, training.n_samples, reduced)
-        fit = training.subset(fit_rows)
+        fit = training.subset(self._fit_rows(structure, training.n_samples, reduced))
         refit = fit if self.fit_set == "reduced" else training
         labelled = data.subset(np.union1d(split.training, split.validation))
         final = fit if self.fit_set == "reduced" else labelled
         constants = fit_constants(structure, refit)
         layout = self._layout(structure, data, training, constants, training_blocks)
-        max_columns = min(self.max_columns, int(fit.n_samples * fit.n_joints / self.equations_per_column))
-        if structure.n_unknowns > max_columns:
-            raise ProblemFileError(
-                f"{self.source}: the fit set of {fit.n_samples} samples x {fit.n_joints} joints allows "
-                f"{max_columns} columns at training.equations_per_column = {self.equations_per_column:g}, fewer "
-                f"than the {structure.n_unknowns} unknowns of {structure.label!r}: give more data, a larger "
-                "training.max_columns or a smaller structure")
+        max_columns = self._column_limit(structure, fit.n_samples, fit.n_joints)
         problem = GreyBoxFuzzyProblem(
             layout, fit, constants.x_, consequents=self.consequents, encoding=self.encoding,
             n_bits=self.bits, fls_switch=self.fls_switch, error_measure=self.error, max_columns=max_columns,
@@ -197,15 +192,31 @@ class ProblemDefinition:
         except DataError as err:
             raise DataError(f"{data.source}: {err} (settings validation.* of {self.source})") from err
 
+    def _wanted(self, structure: GreyBoxStructure) -> int:
+        """Fit-set samples for the largest model allowed (or every training sample)."""
+        if self.fit_set == "all":
+            return np.iinfo(np.int64).max
+        return math.ceil(self.equations_per_column * self.max_columns / structure.n_joints)
+
     def _fit_rows(self, structure: GreyBoxStructure, n_training: int, reduced: np.ndarray) -> np.ndarray:
         """Rows of the training part the GA fits on (eq. 9 per individual)."""
         if self.fit_set == "reduced":
             return reduced
         if self.fit_set == "all":
             return np.arange(n_training)
-        wanted = math.ceil(self.equations_per_column * self.max_columns / structure.n_joints)
-        spread = evenly_spaced(np.arange(n_training), max(wanted - len(reduced), 0))
+        spread = evenly_spaced(np.arange(n_training), max(self._wanted(structure) - len(reduced), 0))
         return np.union1d(reduced, spread)
+
+    def _column_limit(self, structure: GreyBoxStructure, n_fit: int, n_joints: int) -> int:
+        """Columns a model may fit on n_fit samples; refuses a structure that does not fit at all."""
+        limit = min(self.max_columns, int(n_fit * n_joints / self.equations_per_column))
+        if structure.n_unknowns > limit:
+            raise ProblemFileError(
+                f"{self.source}: the fit set of {n_fit} samples x {n_joints} joints allows {limit} columns at "
+                f"training.equations_per_column = {self.equations_per_column:g}, fewer than the "
+                f"{structure.n_unknowns} unknowns of {structure.label!r}: give more data, a larger "
+                "training.max_columns or a smaller structure")
+        return limit
 
     def _structure(self, n_joints: int) -> GreyBoxStructure:
         name = self.structure
