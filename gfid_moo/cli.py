@@ -245,7 +245,10 @@ def cmd_predict(args) -> int:
     check_data_suffix(check_output_file(args.out))
     model = load_model(args.model)
     data = read_joint_data(args.data, n_joints=model.layout.structure.n_joints, require_torque=False)
-    tau = model.predict(data)
+    try:
+        tau = model.predict(data)
+    except (ValueError, IndexError, TypeError) as err:  # a model file whose parts do not fit together
+        raise DataError(f"{args.model}: cannot predict with this model on {args.data}: {err}") from err
     bad = ~np.isfinite(tau)
     if bad.any():
         row, joint = np.argwhere(bad)[0]

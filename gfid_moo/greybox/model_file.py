@@ -11,6 +11,8 @@ from gfid_moo.fuzzy import TSKLayout, TSKPopulation
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel
 from gfid_moo.greybox.structure import GreyBoxStructure, StructureError
 
+MAX_MFS = 9  # per input, as problem files allow (gfid_moo.problems.definition.MAX_MFS)
+
 FORMAT = "gfid_moo.fuzzy_greybox_model/1"
 
 
@@ -90,6 +92,13 @@ def _require(mapping, key, where):
     return mapping[key]
 
 
+def _list(mapping, key, source, where) -> list:
+    value = _require(mapping, key, source)
+    if not isinstance(value, list) or not value:
+        raise ModelFileError(f"{source}: key {where!r} must be a non-empty list, got {value!r}")
+    return value
+
+
 def _check_finite(value, source: str, where: str = "") -> None:
     """Every number below `value` is finite (json reads NaN, Infinity and 1e999 without complaint)."""
     if isinstance(value, dict):
@@ -108,21 +117,36 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
     _check_finite({k: v for k, v in spec.items() if k != "meta"}, source)
     st = _require(spec, "structure", source)
     try:
-        structure = GreyBoxStructure.from_names(int(_require(st, "n_joints", source)), _require(st, "unknowns", source),
+        structure = GreyBoxStructure.from_names(int(_require(st, "n_joints", source)),
+                                                _list(st, "unknowns", source, "structure.unknowns"),
                                                 st.get("label", "model"), st.get("velocity_terms", "independent"))
         inputs = _require(spec, "inputs", source)
-        joint_names = _require(inputs, "joints", source)
+        joint_names = _list(inputs, "joints", source, "inputs.joints")
+        allowed = [f"q{j + 1}" for j in range(structure.n_joints)]
+        if not all(isinstance(n, str) and n in allowed for n in joint_names) or len(set(joint_names)) < len(joint_names):
+            raise ModelFileError(f"{source}: key 'inputs.joints': {joint_names!r} must be distinct names of {allowed}")
         input_joints = tuple(int(name[1:]) - 1 for name in joint_names)
-        q_lower = np.array(_require(inputs, "q_lower", source), dtype=float)
-        q_upper = np.array(_require(inputs, "q_upper", source), dtype=float)
-        n_mfs = tuple(int(k) for k in _require(inputs, "mfs_per_input", source))
-        candidates = tuple(structure.index(n) for n in _require(spec, "fls_candidates", source))
+        q_lower = np.array(_list(inputs, "q_lower", source, "inputs.q_lower"), dtype=float)
+        q_upper = np.array(_list(inputs, "q_upper", source, "inputs.q_upper"), dtype=float)
+        n_mfs = tuple(int(k) for k in _list(inputs, "mfs_per_input", source, "inputs.mfs_per_input"))
+        if len(n_mfs) != len(joint_names) or not all(1 <= k <= MAX_MFS for k in n_mfs):
+            # the rule grid is their product: bounded before anything is allocated
+            raise ModelFileError(f"{source}: key 'inputs.mfs_per_input': {list(n_mfs)} must be one integer in "
+                                 f"[1, {MAX_MFS}] per input joint ({len(joint_names)})")
+        names = _list(spec, "fls_candidates", source, "fls_candidates")
+        if not all(isinstance(n, str) for n in names) or len(set(names)) < len(names):
+            raise ModelFileError(f"{source}: key 'fls_candidates': {names!r} must be distinct unknown names")
+        candidates = tuple(structure.index(n) for n in names)
         functions = _require(spec, "functions", source)
+        if not isinstance(functions, dict) or not all(isinstance(f, dict) for f in functions.values()):
+            raise ModelFileError(f"{source}: key 'functions' must map each unknown to {{constant, fls}}")
         missing = [n for n in structure.names if n not in functions]
         if missing:
             raise ModelFileError(f"{source}: functions miss {missing}")
         if q_lower.shape != (structure.n_joints,) or q_upper.shape != (structure.n_joints,):
             raise ModelFileError(f"{source}: q_lower/q_upper must have {structure.n_joints} entries")
+        if not (q_upper > q_lower).all():
+            raise ModelFileError(f"{source}: key 'inputs.q_upper' must exceed 'inputs.q_lower' for every joint")
         tsk = TSKLayout(n_mfs, -np.ones(len(n_mfs)), np.ones(len(n_mfs)))
         n_c, n, kmax, m = len(candidates), tsk.n_inputs, tsk.kmax, tsk.n_rules
         centres, spreads = np.zeros((n_c, n, kmax)), np.ones((n_c, n, kmax))
@@ -154,7 +178,7 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
         return FuzzyGreyBoxModel(layout, constants, population, fls_on)
     except ModelFileError:
         raise
-    except (StructureError, KeyError, IndexError, TypeError, ValueError) as err:
+    except (StructureError, KeyError, IndexError, TypeError, ValueError, AttributeError) as err:
         raise ModelFileError(f"{source}: invalid model: {type(err).__name__}: {err}") from err
 
 
