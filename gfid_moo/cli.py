@@ -12,13 +12,7 @@ import numpy as np
 from gfid_moo.data.joint_data import DataError
 from gfid_moo.greybox.structure import DEFAULT_STRUCTURE, StructureError
 from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL
-
-PAPER_TABLE_1 = {
-    "D11": 5.0241, "D12": 0.84815, "D14": 0.004001, "D22": 1.1445, "D24": 0.004039, "D33": 130.2521,
-    "D44": 0.409, "D112": 0.023372, "D114": -0.002136, "D214": -0.004013, "D3": 67.1985,
-    "f1": 14.5031, "f2": 13.7999, "f3": 3948.9, "f4": 13.4002,
-}
-
+from gfid_moo.paper import PAPER_TABLE_1
 
 class Progress:
     """A one-line progress display on stderr (silent when stderr is not a terminal, unless forced)."""

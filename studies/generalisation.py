@@ -109,13 +109,10 @@ def table(runs: list[dict]) -> pd.DataFrame:
 
 
 def figure(frame: pd.DataFrame, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from gfid_moo.study.figures import save_figure, subplots
 
     x = np.arange(len(frame))
-    fig, ax = plt.subplots(figsize=(max(8, 0.55 * len(frame)), 4.5))
+    fig, ax = subplots(figsize=(max(8, 0.55 * len(frame)), 4.5))
     for offset, column, label in ((-0.27, "constants_max", "constants only"), (0.0, "chosen_max", "chosen model"),
                                   (0.27, "floor_max", "base-parameter floor")):
         ax.bar(x + offset, frame[column], width=0.27, label=label)
@@ -128,11 +125,7 @@ def figure(frame: pd.DataFrame, path: Path) -> None:
     ax.set_title("Test error on a random path the training never saw (NSGA-II, 10,000 evaluations)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    from gfid_moo.atomic import atomic_path
-
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=120)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv=None) -> int:

@@ -19,7 +19,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from gfid_moo.cli import PAPER_TABLE_1, Progress
+from gfid_moo.cli import Progress
+from gfid_moo.paper import PAPER_TABLE_1
 from gfid_moo.atomic import write_text_atomic
 from gfid_moo.data.files import write_table
 from gfid_moo.data.simulation import random_test_path, simulate_pid

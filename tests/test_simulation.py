@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from gfid_moo.cli import PAPER_TABLE_1
+from gfid_moo.paper import PAPER_TABLE_1
 from gfid_moo.data.derivatives import derivative, filter_and_differentiate, smooth
 from gfid_moo.data.excitation import FourierPath, excitation_path, random_fourier_path
 from gfid_moo.data.joint_data import DataError

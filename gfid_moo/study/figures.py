@@ -1,27 +1,28 @@
-"""Figures of a study (matplotlib Agg, PNG, each written atomically into the folder given)."""
+"""Figures of a study (PNG, each written atomically into the folder given). Figures are made with
+matplotlib's object API (`Figure`, no pyplot), so importing this module sets no global backend."""
 from __future__ import annotations
 
 import itertools
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from gfid_moo.atomic import atomic_path  # noqa: E402
-from gfid_moo.study.analysis import ProblemAnalysis, StudyAnalysis  # noqa: E402
+from gfid_moo.atomic import atomic_path
+from gfid_moo.study.analysis import ProblemAnalysis, StudyAnalysis
 
 DPI = 120
 
 
+def subplots(*args, **kwargs):
+    """(figure, axes) like pyplot.subplots, without pyplot's global state."""
+    fig = Figure(figsize=kwargs.pop("figsize", None))
+    return fig, fig.subplots(*args, **kwargs)
+
+
 def save_figure(fig, path) -> Path:
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=DPI, format="png")
-    finally:
-        plt.close(fig)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=DPI, format="png")
     return Path(path)
 
 
@@ -38,7 +39,7 @@ def nondominated_2d(error: np.ndarray, complexity: np.ndarray) -> np.ndarray:
 
 def pareto_fronts(pa: ProblemAnalysis, algorithms, path) -> Path:
     """All runs' merged fronts per algorithm, error against complexity (sum of the structure objectives)."""
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = subplots(figsize=(7, 4.5))
     objectives = pa.runs[0].record["objectives"]
     styles = itertools.cycle([("o", "-", 7), ("s", "--", 5), ("^", ":", 4), ("D", "-.", 3)])
     for algorithm, (marker, ls, ms) in zip(algorithms, styles):  # distinct marks: fronts may coincide
@@ -63,7 +64,7 @@ def pareto_fronts(pa: ProblemAnalysis, algorithms, path) -> Path:
 
 def hv_against_evaluations(analysis: StudyAnalysis, problem: str, path) -> Path:
     curves = analysis.hv_curves[analysis.hv_curves.problem == problem]
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = subplots(figsize=(7, 4.5))
     for algorithm, group in curves.groupby("algorithm", sort=False):
         line, = ax.plot(group.n_eval, group.hv_median, label=f"{algorithm} (median of {group.n_runs.iloc[0]})")
         ax.fill_between(group.n_eval, group.hv_q25, group.hv_q75, color=line.get_color(), alpha=0.25, lw=0)
@@ -84,7 +85,7 @@ def test_torques(pa: ProblemAnalysis, path) -> Path | None:
     test = run.record["test"]
     t, tau, pred = np.asarray(test["t_s"]), np.asarray(test["tau"]), np.asarray(test["predicted"])
     p = tau.shape[1]
-    fig, axes = plt.subplots(p, 1, figsize=(8, 1.9 * p + 0.6), sharex=True, squeeze=False)
+    fig, axes = subplots(p, 1, figsize=(8, 1.9 * p + 0.6), sharex=True, squeeze=False)
     for j, ax in enumerate(axes[:, 0]):
         ax.plot(t, tau[:, j], color="k", lw=1.2, label="measured")
         ax.plot(t, pred[:, j], color="C1", lw=1.0, ls="--", label="model")
@@ -111,11 +112,11 @@ def membership_functions(pa: ProblemAnalysis, path) -> Path | None:
     upper = dict(zip(joints, model["inputs"]["q_upper"]))
     used = [q for q in joints if any(mf["input"] == q for f in fls.values() for mf in f["mfs"])]
     if not fls or not used:
-        fig, ax = plt.subplots(figsize=(6, 2))
+        fig, ax = subplots(figsize=(6, 2))
         ax.text(0.5, 0.5, "the chosen model has no FLS: every function is a constant", ha="center", va="center")
         ax.set_axis_off()
         return save_figure(fig, path)
-    fig, axes = plt.subplots(len(fls), len(used), figsize=(3.2 * len(used) + 0.5, 2.2 * len(fls) + 0.6),
+    fig, axes = subplots(len(fls), len(used), figsize=(3.2 * len(used) + 0.5, 2.2 * len(fls) + 0.6),
                              squeeze=False)
     for row, (name, entry) in enumerate(fls.items()):
         for col, q in enumerate(used):
