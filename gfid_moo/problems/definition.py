@@ -16,7 +16,7 @@ from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout
 from gfid_moo.greybox.regressor import regressor_blocks
 from gfid_moo.greybox.structure import DEFAULT_STRUCTURE, GreyBoxStructure, load_structure
 from gfid_moo.identification.least_squares import ConstantModel, fit_constants
-from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL
+from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL, ReductionResult, reduce_training_set
 from gfid_moo.problems.greybox_fuzzy import (
     CONSEQUENT_MODES, ENCODINGS, ERROR_ESTIMATES, ERROR_MEASURES, GreyBoxFuzzyProblem,
 )
@@ -166,8 +166,6 @@ class ProblemDefinition:
         reduction = None
         reduced = np.arange(0)
         if self.reduce:
-            from gfid_moo.identification.reduction import reduce_training_set
-
             reduction = reduce_training_set(training_blocks, sn=self.sn, tol=self.tol, column_names=structure.names)
             reduced = np.sort(reduction.selected_)
         fit = training.subset(self._fit_rows(structure, training.n_samples, reduced))
@@ -277,7 +275,7 @@ class BuiltProblem:
     final: JointData  # what the returned model is fitted on: training and validation parts, or the reduced set
     test: JointData | None
     constants: ConstantModel
-    reduction: "ReductionResult | None"  # noqa: F821
+    reduction: ReductionResult | None
 
     @property
     def fit(self) -> JointData:

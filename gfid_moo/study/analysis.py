@@ -20,7 +20,7 @@ from scipy import stats
 from gfid_moo.atomic import write_text_atomic
 from gfid_moo.paper import PAPER_TABLE_2, PAPER_TABLE_3, PAPER_TEST_ERROR_PERCENT
 from gfid_moo.study.definition import StudyDefinition
-from gfid_moo.study.runner import RunFileError, read_run, run_path, timing_path
+from gfid_moo.study.run_file import RunFileError, read_run, run_path, timing_path
 
 REF = 1.1
 WITHIN = 0.01  # evaluations needed to come within 1% of the best error found by any run
