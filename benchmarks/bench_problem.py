@@ -15,7 +15,7 @@ from pymoo.optimize import minimize
 from threadpoolctl import threadpool_limits
 
 from gfid_moo.algorithms.factory import make_algorithm
-from gfid_moo.identification.fuzzy_identification import identify
+from gfid_moo.search.identify import identify
 from gfid_moo.problems.definition import ProblemDefinition
 
 ROOT = Path(__file__).resolve().parents[1]

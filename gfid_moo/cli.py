@@ -148,7 +148,7 @@ def cmd_identify(args) -> int:
     from gfid_moo.atomic import check_output_dir, write_text_atomic
     from gfid_moo.data.files import read_joint_data, write_table
     from gfid_moo.greybox.model_file import save_model
-    from gfid_moo.identification.fuzzy_identification import identify, member_errors
+    from gfid_moo.search.identify import identify, member_errors
     from gfid_moo.problems.definition import ProblemDefinition
 
     start = time.perf_counter()
@@ -210,7 +210,7 @@ def _identify_checkpoint(args, definition, out: Path):
     import pymoo
 
     import gfid_moo
-    from gfid_moo.identification.checkpoint import Checkpoint, file_digest
+    from gfid_moo.search.checkpoint import Checkpoint, file_digest
 
     files = {"problem": args.problem, "data": args.data, "test": args.test,
              "problem data.file": definition.data_file, "problem data.test_file": definition.test_file}

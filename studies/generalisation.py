@@ -62,7 +62,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
     from threadpoolctl import threadpool_limits
 
     from gfid_moo.identification.base_parameters import fit_base_parameters
-    from gfid_moo.identification.fuzzy_identification import identify, member_errors
+    from gfid_moo.search.identify import identify, member_errors
     from gfid_moo.problems.definition import ProblemDefinition
     from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
     from gfid_moo.robots import load_robot

@@ -13,7 +13,7 @@ from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel
 from gfid_moo.greybox.model_file import ModelFileError, load_model, model_to_dict, save_model
 from gfid_moo.greybox.regressor import gradient_multipliers, multipliers
 from gfid_moo.greybox.structure import GreyBoxStructure, load_structure
-from gfid_moo.identification.fuzzy_identification import choose_solution
+from gfid_moo.search.identify import choose_solution
 from gfid_moo.problems.definition import ProblemDefinition, ProblemFileError
 
 from conftest import random_joint_data

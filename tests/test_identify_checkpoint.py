@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pymoo.core.callback import Callback
 
-import gfid_moo.identification.fuzzy_identification as fuzzy_identification
+import gfid_moo.search.identify as search_identify
 from gfid_moo.cli import main
 from gfid_moo.data.files import write_joint_data
 from gfid_moo.data.joint_data import JointData
@@ -44,13 +44,13 @@ class StopAt(Callback):
 def interrupt_identify(monkeypatch, generations):
     """Let the next `identify` stop after `generations` generations; returns a function that undoes it and
     makes the following run count its generations (in the returned callback's `seen`)."""
-    real = fuzzy_identification.identify
-    monkeypatch.setattr(fuzzy_identification, "identify",
+    real = search_identify.identify
+    monkeypatch.setattr(search_identify, "identify",
                         lambda *args, **kwargs: real(*args, callback=StopAt(generations), **kwargs))
     counter = StopAt(None)
 
     def restore():
-        monkeypatch.setattr(fuzzy_identification, "identify",
+        monkeypatch.setattr(search_identify, "identify",
                             lambda *args, **kwargs: real(*args, callback=counter, **kwargs))
         return counter
 

@@ -10,7 +10,7 @@ from hypothesis import given, settings, strategies as st
 from gfid_moo import GreyBoxFuzzyProblem
 from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.data.split import contiguous_split, evenly_spaced
-from gfid_moo.identification.fuzzy_identification import choose_solution, identify
+from gfid_moo.search.identify import choose_solution, identify
 from gfid_moo.problems import greybox_fuzzy
 from gfid_moo.problems.definition import ProblemDefinition, ProblemFileError
 

@@ -83,7 +83,7 @@ def run_one(spec: RunSpec) -> dict:
     from threadpoolctl import threadpool_limits
 
     from gfid_moo.greybox.model_file import model_to_dict
-    from gfid_moo.identification.fuzzy_identification import identify
+    from gfid_moo.search.identify import identify
     from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
 
     built = built_problem(spec.problem)

@@ -12,7 +12,7 @@ from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 from gfid_moo.algorithms.factory import make_algorithm
 from gfid_moo.coding.gray_problem import GrayCodedProblem
-from gfid_moo.identification.checkpoint import Checkpoint, CheckpointCallback
+from gfid_moo.search.checkpoint import Checkpoint, CheckpointCallback
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel
 from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem, relative_rms_percent

@@ -1,0 +1,1 @@
+"""Running an algorithm on a GreyBoxFuzzyProblem, checkpoints, and choosing the model (the top of the stack)."""
