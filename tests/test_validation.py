@@ -221,3 +221,19 @@ def test_grid_sampling_stays_in_bounds_repeats_with_its_seed_and_starts_from_the
     assert used.any()
     relevant = decoded.fls.input_relevant.reshape(30, -1, problem.layout.tsk.n_inputs)[1:][used]
     assert relevant.sum(axis=1).max() <= 2  # one or two inputs per grid FLS
+
+
+def test_a_fit_set_too_long_for_one_individual_is_fitted_in_sample_chunks_with_the_same_objectives(monkeypatch):
+    data = uniform_data(300, seed=1, tau=np.random.default_rng(0).normal(size=(300, 4)))
+    X = None
+    results = []
+    for budget in (2**24, 2**12):  # whole fit set at once, then a budget below one individual's arrays
+        monkeypatch.setattr(greybox_fuzzy, "MEMORY_BUDGET_FLOATS", budget)
+        problem = _lsq_problem(data, n_threads=1)
+        if X is None:
+            X = np.random.default_rng(2).uniform(problem.xl, problem.xu, (12, problem.n_var))
+        results.append((problem.chunk_samples, problem.evaluate(X, return_as_dictionary=True)))
+    (whole, at_once), (chunk, chunked) = results
+    assert whole is None and chunk is not None and chunk < 300
+    np.testing.assert_allclose(chunked["F"], at_once["F"], rtol=1e-9)
+    np.testing.assert_array_equal(chunked["G"], at_once["G"])

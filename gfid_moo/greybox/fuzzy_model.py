@@ -70,6 +70,12 @@ class Workspace:
     tau: np.ndarray  # (K, p) measured torque
     n_samples: int
 
+    def rows(self, rows: slice) -> "Workspace":
+        """The samples `rows` of this workspace."""
+        pick = lambda a: None if a is None else a[rows]  # noqa: E731
+        tau = self.tau[rows]
+        return Workspace(self.x[rows], self.w[rows], pick(self.v), tau, len(tau))
+
     @classmethod
     def of(cls, layout: FuzzyGreyBoxLayout, data: JointData) -> "Workspace":
         structure = layout.structure
@@ -220,27 +226,48 @@ class LeastSquaresFit:
             coef[bucket, :width] = solved
         return coef, loo
 
-    def _solve_packed(self, a, b, active, scale, block):
-        """Ridge normal equations on unit-scaled columns (padding pinned to 0); the PRESS residuals use the
-        hat matrix's diagonal blocks H_kk = A_k (A'A + ridge)^-1 A_k'."""
+    def _normal_solution(self, gram, rhs, active, scale):
+        """(inverse of the regularised system, coefficients on unit-scaled columns) of the ridge normal
+        equations (A'A / (s s') + ridge I) c' = A'b / s; padding columns pinned to 0."""
+        n_cols = gram.shape[1]
+        system = gram / (scale[:, :, None] * scale[:, None, :])
+        system[:, np.arange(n_cols), np.arange(n_cols)] += np.where(active, max(self.ridge, RIDGE_FLOOR), 1.0)
+        inverse = np.linalg.inv(system)
+        return inverse, (inverse @ (rhs / scale)[:, :, None])[:, :, 0]
+
+    @staticmethod
+    def _press(a, b, scale, inverse, coef_scaled, block):
+        """Fitted values and leave-one-sample-out residuals of rows `a` (N, R, C), from the hat matrix's
+        diagonal blocks H_kk = A_k (A'A + ridge)^-1 A_k' (on unit-scaled columns)."""
         n_ind, rows, n_cols = a.shape
         a_s = a / scale[:, None, :]
-        a_t = a_s.transpose(0, 2, 1)
-        gram = a_t @ a_s
-        gram[:, np.arange(n_cols), np.arange(n_cols)] += np.where(active, max(self.ridge, RIDGE_FLOOR), 1.0)
-        inverse = np.linalg.inv(gram)
-        coef = (inverse @ (a_t @ b)[:, :, None])[:, :, 0]
-        residual = (b - (a_s @ coef[:, :, None])[:, :, 0]).reshape(n_ind, -1, block)
-        coef = np.where(active, coef / scale, 0.0)
+        fitted = (a_s @ coef_scaled[:, :, None])[:, :, 0]
+        residual = (b - fitted).reshape(n_ind, -1, block)
         spread = (a_s @ inverse).reshape(n_ind, -1, block, n_cols)
         hat = np.einsum("nkic,nkjc->nkij", spread, a_s.reshape(n_ind, -1, block, n_cols))
         loo = np.linalg.solve(np.eye(block) - hat, residual[..., None])[..., 0]
-        return coef, loo.reshape(n_ind, rows)
+        return fitted, loo.reshape(n_ind, rows)
+
+    def _solve_packed(self, a, b, active, scale, block):
+        a_t = a.transpose(0, 2, 1)
+        inverse, coef_scaled = self._normal_solution(a_t @ a, a_t @ b, active, scale)
+        _, loo = self._press(a, b, scale, inverse, coef_scaled, block)
+        return np.where(active, coef_scaled / scale, 0.0), loo
+
+    @staticmethod
+    def _column_scale(design: "DesignMatrices", unknown_norm2: np.ndarray):
+        """(active (N, C), scale (N, C)): every column of unknown u scaled by the norm of u's constant column."""
+        active = np.arange(design.owner.shape[1])[None, :] < design.n_built[:, None]
+        scale = np.where(design.owner >= 0, np.sqrt(unknown_norm2)[np.maximum(design.owner, 0)], 1.0)
+        return active, np.where(active & (scale > 0), scale, 1.0)
 
     def fit(self, layout: FuzzyGreyBoxLayout, premise: TSKPopulation, fls_on: np.ndarray, ws: Workspace,
-            max_columns: int | None = None) -> "FittedModels":
+            max_columns: int | None = None, chunk_samples: int | None = None) -> "FittedModels":
         """Consequents and constants of N premises on the workspace's data (models over max_columns:
-        constants only)."""
+        constants only). With chunk_samples < K the design matrix is built chunk by chunk twice (normal
+        equations, then fitted values and PRESS), so memory does not grow with K."""
+        if chunk_samples is not None and chunk_samples < ws.n_samples:
+            return self._fit_by_sample_chunks(layout, premise, fls_on, ws, max_columns, chunk_samples)
         n_ind, n_c = fls_on.shape
         design = self.columns(layout, premise, fls_on, ws, max_columns)
         unknown_norm = np.sqrt(np.einsum("kpu,kpu->u", ws.w, ws.w))
@@ -251,32 +278,44 @@ class LeastSquaresFit:
         constants, consequents = self._unpack(layout, design, coef)
         return FittedModels(constants, consequents, tau, (b - loo).reshape(tau.shape), design.n_columns, design.use)
 
+    def _fit_by_sample_chunks(self, layout, premise, fls_on, ws, max_columns, chunk_samples):
+        n_ind = fls_on.shape[0]
+        parts = [slice(start, start + chunk_samples) for start in range(0, ws.n_samples, chunk_samples)]
+        gram = rhs = design = None
+        for rows in parts:
+            design = self.columns(layout, premise, fls_on, ws.rows(rows), max_columns)
+            a_t = design.a.transpose(0, 2, 1)
+            gram = a_t @ design.a if gram is None else gram + a_t @ design.a
+            rhs = a_t @ ws.tau[rows].reshape(-1) if rhs is None else rhs + a_t @ ws.tau[rows].reshape(-1)
+        active, scale = self._column_scale(design, np.einsum("kpu,kpu->u", ws.w, ws.w))
+        inverse, coef_scaled = self._normal_solution(gram, rhs, active, scale)
+        tau, tau_loo = np.empty((n_ind,) + ws.tau.shape), np.empty((n_ind,) + ws.tau.shape)
+        for rows in parts:
+            b = ws.tau[rows].reshape(-1)
+            a = self.columns(layout, premise, fls_on, ws.rows(rows), max_columns).a
+            fitted, loo = self._press(a, b, scale, inverse, coef_scaled, ws.tau.shape[1])
+            tau[:, rows], tau_loo[:, rows] = fitted.reshape(n_ind, -1, ws.tau.shape[1]), (b - loo).reshape(
+                n_ind, -1, ws.tau.shape[1])
+        constants, consequents = self._unpack(layout, design, np.where(active, coef_scaled / scale, 0.0))
+        return FittedModels(constants, consequents, tau, tau_loo, design.n_columns, design.use)
 
     def fit_streamed(self, layout: FuzzyGreyBoxLayout, premise: TSKPopulation, fls_on: np.ndarray,
                      data: JointData, chunk_samples: int = CHUNK_SAMPLES) -> "FittedModels":
         """As `fit`, on all of `data` by normal equations accumulated chunk by chunk (memory O(chunk x
         columns + columns^2) per model, whatever the number of samples); no column limit, tau=None,
         tau_loo=None. For the few models chosen after a search, on a training part of any length."""
-        n_ind, n_c = fls_on.shape
         gram = rhs = design = None
         unknown_norm2 = np.zeros(layout.structure.n_unknowns)
         for start in range(0, data.n_samples, chunk_samples):
             ws = Workspace.of(layout, data.subset(slice(start, start + chunk_samples)))
             design = self.columns(layout, premise, fls_on, ws)
-            if gram is None:
-                gram = np.zeros((n_ind,) + design.a.shape[2:] * 2)
-                rhs = np.zeros((n_ind, design.a.shape[2]))
-            gram += np.einsum("nrc,nrd->ncd", design.a, design.a)
-            rhs += np.einsum("nrc,r->nc", design.a, ws.tau.reshape(-1))
+            a_t = design.a.transpose(0, 2, 1)
+            gram = a_t @ design.a if gram is None else gram + a_t @ design.a
+            rhs = a_t @ ws.tau.reshape(-1) if rhs is None else rhs + a_t @ ws.tau.reshape(-1)
             unknown_norm2 += np.einsum("kpu,kpu->u", ws.w, ws.w)
-        active = np.arange(design.a.shape[2])[None, :] < design.n_built[:, None]
-        scale = np.where(design.owner >= 0, np.sqrt(unknown_norm2)[np.maximum(design.owner, 0)], 1.0)
-        scale = np.where(active & (scale > 0), scale, 1.0)
-        system = gram / (scale[:, :, None] * scale[:, None, :])
-        system += np.eye(system.shape[1])[None] * np.where(active, max(self.ridge, RIDGE_FLOOR), 1.0)[:, None, :]
-        coef = np.linalg.solve(system, (rhs / scale)[:, :, None])[:, :, 0]
-        coef = np.where(active, coef / scale, 0.0)
-        constants, consequents = self._unpack(layout, design, coef)
+        active, scale = self._column_scale(design, unknown_norm2)
+        _, coef_scaled = self._normal_solution(gram, rhs, active, scale)
+        constants, consequents = self._unpack(layout, design, np.where(active, coef_scaled / scale, 0.0))
         return FittedModels(constants, consequents, None, None, design.n_columns, design.use)
 
     @staticmethod

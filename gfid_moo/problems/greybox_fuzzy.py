@@ -57,7 +57,8 @@ class GreyBoxFuzzyProblem(Problem):
     PRESS: every sample predicted by the fit made without it; "fit" is the plain training error),
     and one constraint keeps the number of fitted columns at most max_columns (None: no limit).
     The population is evaluated in chunks whose work arrays stay under MEMORY_BUDGET_FLOATS, so
-    memory does not grow with population size times samples; n_threads chunks at a time (default:
+    memory does not grow with population size times samples (a fit set too long for even one
+    individual is also processed in chunks of samples, `chunk_samples`); n_threads chunks at a time (default:
     up to 2, the cores; the results do not depend on it).
     """
 
@@ -86,8 +87,11 @@ class GreyBoxFuzzyProblem(Problem):
         self.n_threads = min(2, os.cpu_count() or 1) if n_threads is None else int(n_threads)
         if self.n_threads < 1:
             raise ValueError(f"n_threads must be >= 1, got {n_threads}")
-        self.chunk_size = max(1, MEMORY_BUDGET_FLOATS // floats_per_individual(layout, training.n_samples,
-                                                                               self.max_columns))
+        per_individual = floats_per_individual(layout, training.n_samples, self.max_columns)
+        self.chunk_size = max(1, MEMORY_BUDGET_FLOATS // per_individual)
+        self.chunk_samples = None  # one individual on all fit samples fits the budget
+        if per_individual > MEMORY_BUDGET_FLOATS:
+            self.chunk_samples = max(1, MEMORY_BUDGET_FLOATS // floats_per_individual(layout, 1, self.max_columns))
         tsk = layout.tsk
         self.genes_per_fls = tsk.n_premise_genes if consequents == "lsq" else tsk.n_genes
         lower, upper = tsk.gene_bounds(premise_only=consequents == "lsq")
@@ -140,7 +144,7 @@ class GreyBoxFuzzyProblem(Problem):
                                      decoded.fls, decoded.fls_on, ws)
             used = decoded.fls_on & ~decoded.fls.is_constant.reshape(decoded.fls_on.shape)
             return tau, used, None, None
-        fitted = self.fit.fit(self.layout, decoded.fls, decoded.fls_on, ws, self.max_columns)
+        fitted = self.fit.fit(self.layout, decoded.fls, decoded.fls_on, ws, self.max_columns, self.chunk_samples)
         tau = fitted.tau_loo if self.error_estimate == "loo" else fitted.tau
         return tau, fitted.used, fitted.n_columns, (fitted.constants, fitted.consequents)
 
