@@ -99,19 +99,23 @@ def predict_population(layout: FuzzyGreyBoxLayout, constants: np.ndarray, fls: T
                        fls_on: np.ndarray, ws: Workspace) -> np.ndarray:
     """tau (N, K, p) of N models: constants (N, n), fls holds N x n_candidates FLSs (candidate-major
     per individual), fls_on (N, n_candidates) says which candidates use their FLS."""
-    n_ind = constants.shape[0]
+    n_ind, n_c = fls_on.shape
     tau = np.einsum("nu,kpu->nkp", constants, ws.w)
+    on = fls_on & ~fls.is_constant.reshape(n_ind, n_c)
+    used = np.flatnonzero(on.reshape(-1))  # only FLSs in use are evaluated
+    if used.size == 0:
+        return tau
     need_gradient = ws.v is not None
-    out = evaluate(fls, ws.x, gradient=need_gradient)
-    n_c = len(layout.candidates)
-    f = out.f.reshape(n_ind, n_c, -1)
-    on = fls_on & ~out.is_constant.reshape(n_ind, n_c)
+    out = evaluate(fls[used], ws.x, gradient=need_gradient)
     for c, u in enumerate(layout.candidates):
-        gain = layout.output_scale[c] * on[:, c, None]
-        tau += (gain * f[:, c])[:, :, None] * ws.w[None, :, :, u]
+        who = np.flatnonzero(on[:, c])
+        if who.size == 0:
+            continue
+        row = np.searchsorted(used, who * n_c + c)
+        gain = layout.output_scale[c]
+        tau[who] += (gain * out.f[row])[:, :, None] * ws.w[None, :, :, u]
         if need_gradient and layout.structure.unknowns[u].kind == "inertia":
-            df = out.df_dx.reshape((n_ind, n_c) + out.df_dx.shape[1:])[:, c]
-            tau += _gradient_term(layout, ws, u, gain[:, :, None] * df)
+            tau[who] += _gradient_term(layout, ws, u, gain * out.df_dx[row])
     return tau
 
 

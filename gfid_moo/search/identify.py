@@ -96,14 +96,20 @@ class Identification:
         return errors
 
 
-def member_errors(models, parts: dict[str, JointData | None]) -> pd.DataFrame:
-    """Relative RMS torque error [%] per joint of every model on every part that has samples."""
+def predictions(models, parts: dict[str, JointData | None]) -> dict[str, list[np.ndarray]]:
+    """{part: tau (K, p) of every model} for every part that has samples."""
+    return {part: [m.predict(data) for m in models] for part, data in parts.items()
+            if data is not None and data.n_samples > 0}
+
+
+def member_errors(models, parts: dict[str, JointData | None], predicted=None) -> pd.DataFrame:
+    """Relative RMS torque error [%] per joint of every model on every part that has samples
+    (from `predicted`, as `predictions` returns, when given)."""
+    predicted = predictions(models, parts) if predicted is None else predicted
     columns = {}
-    for part, data in parts.items():
-        if data is None or data.n_samples == 0:
-            continue
-        errors = np.array([relative_rms_percent(m.predict(data), data.tau) for m in models])
-        for j in range(data.n_joints):
+    for part, taus in predicted.items():
+        errors = np.array([relative_rms_percent(tau, parts[part].tau) for tau in taus])
+        for j in range(errors.shape[1]):
             columns[f"{part}_rel_rms_tau{j + 1}_percent"] = errors[:, j]
     return pd.DataFrame(columns)
 
@@ -155,11 +161,12 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
     has_models = all(m is not None for m in models)
     parts = {"training": refit if refit is not None else getattr(problem, "training", None),
              "validation": validation, "test": test}
-    errors = member_errors(models, parts) if has_models else pd.DataFrame(index=range(len(X)))
-    on_validation = has_models and validation is not None and validation.n_samples > 0
+    predicted = predictions(models, parts) if has_models else {}
+    errors = member_errors(models, parts, predicted) if has_models else pd.DataFrame(index=range(len(X)))
+    on_validation = "validation" in predicted
     score = F[:, 0].copy()
     if on_validation:
-        score = np.array([problem.error(m.predict(validation), validation.tau) for m in models])
+        score = np.array([problem.error(tau, validation.tau) for tau in predicted["validation"]])
     chosen = choose_solution(np.column_stack([score, F[:, 1:]]), rel_tol)
     model = models[chosen] if final is None or not has_models else problem.model(X[chosen], final)
     model_test = None
