@@ -266,7 +266,7 @@ def test_atomically_written_files_honour_the_umask(tmp_path, umask):
 
 # ---- item 9: SIGINT and SIGTERM -----------------------------------------------------------------
 
-def run_python(code: str, cwd) -> "subprocess.CompletedProcess":
+def run_python(code: str, cwd):
     import subprocess
     import sys
 

@@ -1,31 +1,13 @@
 """`identify --out DIR` checkpoints as it goes and resumes (issue 10, item 17)."""
 import json
-from pathlib import Path
 
-import numpy as np
 import pytest
 from pymoo.core.callback import Callback
 
 import gfid_moo.search.identify as search_identify
 from gfid_moo.cli import main
-from gfid_moo.data.files import write_joint_data
-from gfid_moo.data.joint_data import JointData
 
-from conftest import random_joint_data
-
-
-def tiny_problem(folder: Path) -> Path:
-    for name, n, seed in (("train", 120, 0), ("test", 200, 1)):
-        d = random_joint_data(n, 4, seed)
-        tau = 2 * d.ddq + 0.5 * d.dq + (1 + 0.3 * np.cos(d.q[:, [1]])) * d.ddq[:, [0]]
-        write_joint_data(JointData(d.t_s, d.q, d.dq, d.ddq, tau), folder / f"{name}.csv")
-    path = folder / "tiny.toml"
-    path.write_text('label = "tiny"\n[data]\nfile = "train.csv"\ntest_file = "test.csv"\n'
-                    '[validation]\nguard = 2\n[structure]\nname = "scara_paper"\n'
-                    '[reduction]\nenabled = false\n'
-                    '[fuzzy]\ncandidates = ["D11", "D12", "D112"]\ninputs = ["q2", "q4"]\n'
-                    '[identification]\nconsequents = "lsq"\n')
-    return path
+from conftest import tiny_problem
 
 
 class StopAt(Callback):
@@ -64,7 +46,7 @@ def identify_argv(problem, out, algorithm="nsga2", seed=0, evals=400):
 
 @pytest.mark.parametrize("algorithm", ["nsga2", "mpga", "smsemoa", "agemoea2"])
 def test_an_interrupted_identify_resumes_to_the_same_model_file(tmp_path, monkeypatch, capsys, algorithm):
-    problem = tiny_problem(tmp_path)
+    problem = tiny_problem(tmp_path, n_test=200)
     assert main(identify_argv(problem, tmp_path / "whole", algorithm)) == 0
     assert not (tmp_path / "whole" / "checkpoint").exists()  # removed once the outputs are written
     restore = interrupt_identify(monkeypatch, generations=15)  # 20 generations; a checkpoint at 10
@@ -84,7 +66,7 @@ def test_an_interrupted_identify_resumes_to_the_same_model_file(tmp_path, monkey
 
 
 def test_a_checkpoint_of_other_settings_is_refused_naming_the_folder_unless_restart(tmp_path, monkeypatch, capsys):
-    problem = tiny_problem(tmp_path)
+    problem = tiny_problem(tmp_path, n_test=200)
     restore = interrupt_identify(monkeypatch, generations=12)
     assert main(identify_argv(problem, tmp_path / "out", seed=0)) == 130
     restore()
@@ -99,7 +81,7 @@ def test_a_checkpoint_of_other_settings_is_refused_naming_the_folder_unless_rest
 
 
 def test_a_changed_data_file_is_refused_when_resuming(tmp_path, monkeypatch, capsys):
-    problem = tiny_problem(tmp_path)
+    problem = tiny_problem(tmp_path, n_test=200)
     restore = interrupt_identify(monkeypatch, generations=12)
     assert main(identify_argv(problem, tmp_path / "out")) == 130
     restore()

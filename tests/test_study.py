@@ -12,14 +12,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gfid_moo.data.files import write_joint_data
-from gfid_moo.data.joint_data import JointData
 from gfid_moo.study.analysis import (Normaliser, analyse, evals_to_target, hypervolume, paper_table_2, rank_tests,
                                      write_tables)
 from gfid_moo.study.definition import StudyDefinition, StudyFileError, load_study
 from gfid_moo.study.runner import RunConflictError, read_run, run_study, scan_runs
 
-from conftest import random_joint_data
+from conftest import tiny_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -195,20 +193,6 @@ def test_run_files_of_other_settings_stop_the_study(tmp_path):
 
 
 # ---- a grey-box problem end to end ----------------------------------------------------------------
-def tiny_problem(folder: Path) -> Path:
-    for name, n, seed in (("train", 120, 0), ("test", 400, 1)):
-        d = random_joint_data(n, 4, seed)
-        tau = 2 * d.ddq + 0.5 * d.dq + (1 + 0.3 * np.cos(d.q[:, [1]])) * d.ddq[:, [0]]
-        write_joint_data(JointData(d.t_s, d.q, d.dq, d.ddq, tau), folder / f"{name}.csv")
-    path = folder / "tiny.toml"
-    path.write_text('label = "tiny"\n[data]\nfile = "train.csv"\ntest_file = "test.csv"\n'
-                    '[validation]\nguard = 2\n[structure]\nname = "scara_paper"\n'
-                    '[reduction]\nenabled = false\n'
-                    '[fuzzy]\ncandidates = ["D11", "D12", "D112"]\ninputs = ["q2", "q4"]\n'
-                    '[identification]\nconsequents = "lsq"\n')
-    return path
-
-
 def test_a_greybox_study_writes_the_best_model_and_the_papers_tables(tmp_path):
     tiny_problem(tmp_path)
     study = StudyDefinition.from_dict({"problems": ["tiny.toml"], "algorithms": ["mpga", "nsga2"], "seeds": 2,
