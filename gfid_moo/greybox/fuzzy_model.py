@@ -274,8 +274,7 @@ class LeastSquaresFit:
             return self._fit_by_sample_chunks(layout, premise, fls_on, ws, max_columns, chunk_samples)
         n_ind, n_c = fls_on.shape
         design = self.columns(layout, premise, fls_on, ws, max_columns)
-        unknown_norm = np.sqrt(np.einsum("kpu,kpu->u", ws.w, ws.w))
-        scale = np.where(design.owner >= 0, unknown_norm[np.maximum(design.owner, 0)], 1.0)
+        _, scale = self._column_scale(design, np.einsum("kpu,kpu->u", ws.w, ws.w))
         b = ws.tau.reshape(-1)
         coef, loo = self.solve(design.a, b, design.n_built, scale, ws.tau.shape[1])
         tau = np.einsum("nrc,nc->nr", design.a, coef).reshape((n_ind,) + ws.tau.shape)
