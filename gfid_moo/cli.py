@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -33,7 +34,20 @@ class Progress:
 def _structure_for(args, n_joints: int):
     from gfid_moo.greybox.structure import load_structure
 
-    return load_structure(args.structure, n_joints)
+    return load_structure(args.structure, n_joints, args.urdf, _friction_terms(args.friction))
+
+
+def _friction_terms(text: str | None) -> tuple[str, ...] | None:
+    """--friction viscous,coulomb,offset as a tuple (None: the structure's own)."""
+    from gfid_moo.greybox.structure import FRICTION_TERMS
+
+    if text is None:
+        return None
+    terms = tuple(t.strip() for t in text.split(",") if t.strip())
+    unknown = [t for t in terms if t not in FRICTION_TERMS]
+    if unknown or not terms:
+        raise ValueError(f"--friction must list terms of {FRICTION_TERMS} separated by commas, got {text!r}")
+    return terms
 
 
 def cmd_simulate(args) -> int:
@@ -153,6 +167,8 @@ def cmd_identify(args) -> int:
 
     start = time.perf_counter()
     definition = ProblemDefinition.from_toml(args.problem)
+    if args.urdf is not None:
+        definition = dataclasses.replace(definition, structure_robot=args.urdf)
     out = check_output_dir(args.out)
     for option, value, minimum in (("--evals", args.evals, 1), ("--pop-size", args.pop_size, 2)):
         if value < minimum:
@@ -279,7 +295,10 @@ def build_parser() -> argparse.ArgumentParser:
         command.add_argument("data", help="joint data file (.csv or .parquet)")
         command.add_argument("--structure", default=None,
                              help=f"{DEFAULT_STRUCTURE} (default) | generic | scara_paper | scara_lagrangian | "
-                                  "scara_coriolis | FILE.toml")
+                                  "scara_coriolis | rigid_body (needs --urdf) | FILE.toml")
+        command.add_argument("--urdf", default=None, help="robot name or URDF file of the rigid_body backbone")
+        command.add_argument("--friction", default=None,
+                             help="friction terms to add, e.g. viscous,coulomb,offset (default: the structure's)")
         command.add_argument("--json", action="store_true", help="print one JSON object")
         command.set_defaults(run=run)
         if name == "lsq":
@@ -292,6 +311,8 @@ def build_parser() -> argparse.ArgumentParser:
     identify.add_argument("data", nargs="?", default=None, help="training data file (default: as the problem says)")
     identify.add_argument("--problem", required=True, help="problem definition, e.g. problems/scara.toml")
     identify.add_argument("--test", default=None, help="test data file (default: the problem's test path)")
+    identify.add_argument("--urdf", default=None,
+                          help="robot name or URDF file of a rigid_body structure (default: structure.robot)")
     identify.add_argument("--algorithm", default="nsga2", help="mpga | nsga2 | smsemoa | agemoea2")
     identify.add_argument("--seed", type=int, default=0)
     identify.add_argument("--evals", type=int, default=10_000, help="budget of objective evaluations")

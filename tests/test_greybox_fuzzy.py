@@ -125,7 +125,7 @@ def test_constants_only_model_predicts_the_constant_regressor():
     data = uniform_data(40)
     constants = np.arange(1.0, layout.structure.n_unknowns + 1)
     problem = GreyBoxFuzzyProblem(layout, data, constants, consequents="evolve")
-    expected = multipliers(layout.structure, data.dq, data.ddq) @ constants
+    expected = multipliers(layout.structure, data.q, data.dq, data.ddq) @ constants
     np.testing.assert_allclose(problem.constant_model().predict(data), expected)
 
 

@@ -14,7 +14,7 @@ import numpy as np
 from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.fuzzy import TSKLayout, TSKPopulation, evaluate, normalised_strengths
 from gfid_moo.greybox.regressor import gradient_multipliers, multipliers
-from gfid_moo.greybox.structure import GreyBoxStructure
+from gfid_moo.greybox.structure import CONSTANT_KINDS, GreyBoxStructure
 
 CHUNK_SAMPLES = 4096
 RIDGE_FLOOR = 1e-14  # relative to a unit-scaled column's squared norm: keeps the normal equations solvable
@@ -41,8 +41,9 @@ class FuzzyGreyBoxLayout:
         if self.tsk.n_inputs != len(self.input_joints):
             raise ValueError(f"the TSK layout has {self.tsk.n_inputs} inputs, input_joints {len(self.input_joints)}")
         for u in self.candidates:
-            if self.structure.unknowns[u].kind == "friction":
-                raise ValueError(f"{self.structure.names[u]}: friction is a constant (eq. 2), not an FLS")
+            if self.structure.unknowns[u].kind in CONSTANT_KINDS:
+                raise ValueError(f"{self.structure.names[u]}: friction and base parameters are constants "
+                                 "(eq. 2), not FLSs")
 
     @property
     def candidate_names(self) -> list[str]:
@@ -84,7 +85,7 @@ class Workspace:
         v = None
         if structure.velocity_terms == "christoffel":
             v = gradient_multipliers(structure, data.dq)
-        return cls(layout.normalise(data.q), multipliers(structure, data.dq, data.ddq), v, data.tau, data.n_samples)
+        return cls(layout.normalise(data.q), multipliers(structure, data.q, data.dq, data.ddq), v, data.tau, data.n_samples)
 
 
 def _gradient_term(layout: FuzzyGreyBoxLayout, ws: Workspace, u: int, d_dx: np.ndarray) -> np.ndarray:

@@ -9,6 +9,7 @@ import numpy as np
 from gfid_moo.atomic import write_text_atomic
 from gfid_moo.fuzzy import TSKLayout, TSKPopulation
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel
+from gfid_moo.greybox.rigid_body import RigidBody
 from gfid_moo.greybox.structure import GreyBoxStructure, StructureError
 
 MAX_MFS = 9  # per input, as problem files allow (gfid_moo.problems.definition.MAX_MFS)
@@ -30,9 +31,10 @@ def constant_model(structure: GreyBoxStructure, constants, q_lower, q_upper) -> 
         raise ValueError(f"constants must have shape ({structure.n_unknowns},) for {structure.label!r}, "
                          f"got {constants.shape}")
     # The model needs one FLS candidate (switched off): the first unknown that may be one.
-    candidates = [u for u, unknown in enumerate(structure.unknowns) if unknown.kind != "friction"][:1]
+    candidates = [structure.index(name) for name in structure.fls_candidates][:1]
     if not candidates:
-        raise ValueError(f"structure {structure.label!r} has only friction unknowns; no model file for it")
+        raise ValueError(f"structure {structure.label!r} has only friction and base-parameter unknowns; "
+                         "no model file for it")
     q_lower = np.asarray(q_lower, dtype=float)
     q_upper = np.asarray(q_upper, dtype=float)
     q_upper = np.where(q_upper > q_lower, q_upper, q_lower + 1.0)  # a joint that did not move: any range
@@ -77,13 +79,34 @@ def model_to_dict(model: FuzzyGreyBoxModel, meta: dict | None = None) -> dict:
         "format": FORMAT,
         "equation": "D(q) = constant + scale * FLS(x), x = 2 (q - q_lower) / (q_upper - q_lower) - 1",
         "structure": {"label": layout.structure.label, "n_joints": layout.structure.n_joints,
-                      "velocity_terms": layout.structure.velocity_terms, "unknowns": layout.structure.names},
+                      "velocity_terms": layout.structure.velocity_terms, "unknowns": layout.structure.names,
+                      **_rigid_body_entry(layout.structure)},
         "fls_candidates": layout.candidate_names,
         "inputs": {"joints": inputs, "q_lower": layout.q_lower.tolist(), "q_upper": layout.q_upper.tolist(),
                    "mfs_per_input": list(tsk.n_mfs)},
         "functions": functions,
         "meta": meta or {},
     }
+
+
+def _rigid_body_entry(structure: GreyBoxStructure) -> dict:
+    """The backbone's robot and base columns (the B_i of the unknowns), if the structure has one."""
+    if structure.rigid_body is None:
+        return {}
+    return {"rigid_body": {"robot": structure.rigid_body.robot, "columns": list(structure.rigid_body.columns),
+                           "parameters": list(structure.rigid_body.column_names)}}
+
+
+def _rigid_body_of(st: dict, source: str) -> RigidBody | None:
+    """The backbone a model file names, checked against the robot it is rebuilt from."""
+    entry = st.get("rigid_body")
+    if entry is None:
+        return None
+    rigid_body = RigidBody.of(_require(entry, "robot", source))
+    if list(rigid_body.columns) != list(_require(entry, "columns", source)):
+        raise ModelFileError(f"{source}: the base columns of robot {rigid_body.robot!r} are "
+                             f"{list(rigid_body.columns)}, the model was identified with {entry['columns']}")
+    return rigid_body
 
 
 def _require(mapping, key, where):
@@ -119,7 +142,8 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
     try:
         structure = GreyBoxStructure.from_names(int(_require(st, "n_joints", source)),
                                                 _list(st, "unknowns", source, "structure.unknowns"),
-                                                st.get("label", "model"), st.get("velocity_terms", "independent"))
+                                                st.get("label", "model"), st.get("velocity_terms", "independent"),
+                                                _rigid_body_of(st, source))
         inputs = _require(spec, "inputs", source)
         joint_names = _list(inputs, "joints", source, "inputs.joints")
         allowed = [f"q{j + 1}" for j in range(structure.n_joints)]

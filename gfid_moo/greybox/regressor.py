@@ -7,7 +7,7 @@ from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.greybox.structure import GreyBoxStructure
 
 
-def multipliers(structure: GreyBoxStructure, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+def multipliers(structure: GreyBoxStructure, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
     """W (K, p, n) with tau = sum_u D_u(q) W[:, :, u], eq. (1).
 
     With every D_u constant, W is the block matrix A of eq. (6): block l is W[l].
@@ -16,6 +16,10 @@ def multipliers(structure: GreyBoxStructure, dq: np.ndarray, ddq: np.ndarray) ->
     if p != structure.n_joints:
         raise DataError(f"structure {structure.label!r} is for {structure.n_joints} joints, data has {p}")
     w = np.zeros((k, p, structure.n_unknowns))
+    base = [u for u, unknown in enumerate(structure.unknowns) if unknown.kind == "rigid_body"]
+    if base:
+        columns = [structure.unknowns[u].joints[0] for u in base]
+        w[:, :, base] = structure.rigid_body.multipliers(q, dq, ddq)[:, :, columns]
     for u, unknown in enumerate(structure.unknowns):
         j = unknown.joints
         if unknown.kind == "inertia":
@@ -26,7 +30,9 @@ def multipliers(structure: GreyBoxStructure, dq: np.ndarray, ddq: np.ndarray) ->
             w[:, j[0], u] = dq[:, j[1]] * dq[:, j[2]]
         elif unknown.kind == "gravity":
             w[:, j[0], u] = 1.0
-        else:
+        elif unknown.kind == "coulomb":
+            w[:, j[0], u] = np.sign(dq[:, j[0]])
+        elif unknown.kind == "friction":
             w[:, j[0], u] = dq[:, j[0]]
     return w
 
@@ -62,7 +68,7 @@ def check_enough_rows(structure: GreyBoxStructure, data: JointData) -> None:
 
 def regressor_blocks(structure: GreyBoxStructure, data: JointData) -> np.ndarray:
     """A as K blocks of shape (p, n), eq. (6)."""
-    return multipliers(structure, data.dq, data.ddq)
+    return multipliers(structure, data.q, data.dq, data.ddq)
 
 
 def torques(structure: GreyBoxStructure, data: JointData, x) -> np.ndarray:

@@ -1,12 +1,14 @@
 """The unknown functions of the grey-box dynamic model, eqs. (1)-(3).
 
-tau_i = sum_k D_ik(q) ddq_k + sum_{j<=k} D_ijk(q) dq_j dq_k + D_i(q) + f_i dq_i
+tau_i = sum_k D_ik(q) ddq_k + sum_{j<=k} D_ijk(q) dq_j dq_k + D_i(q) + f_i dq_i [+ fc_i sign(dq_i)]
 
 Names follow the paper with 1-based joint numbers: D12 (inertia, H_12 = H_21),
 D112 (velocity term of joint 1 multiplying dq1 dq2), D3 (gravity on joint 3),
 f1 (viscous friction of joint 1). For j < k, D_ijk stands for the sum of the
 paper's D_ijk and D_ikj, which multiply the same product dq_j dq_k. Joints
-above 9 are written with underscores: D_1_10_2.
+above 9 are written with underscores: D_1_10_2. Beyond the paper: fc1 (Coulomb
+friction of joint 1) and, on a rigid-body backbone (gfid_moo.greybox.rigid_body),
+B1..Bn (the robot's base parameters) with D_i as offsets / residual FLSs.
 """
 from __future__ import annotations
 
@@ -14,9 +16,16 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
+from gfid_moo.greybox.rigid_body import RigidBody, independent_columns
 from gfid_moo.toml_file import read_toml
 
-KINDS = ("inertia", "velocity", "gravity", "friction")
+KINDS = ("inertia", "velocity", "gravity", "friction", "coulomb", "rigid_body")
+CONSTANT_KINDS = ("friction", "coulomb", "rigid_body")  # never an FLS
+# viscous f_i dq_i, Coulomb fc_i sign(dq_i), offset D_i (the gravity function, constant or FLS)
+FRICTION_TERMS = ("viscous", "coulomb", "offset")
+RIGID_BODY = "rigid_body"  # the structure name of the backbone
 # independent: the paper's D_ijk of eq. (1); christoffel: C qd = Hdot qd - 1/2 grad_q(qd' H qd) from H(q).
 VELOCITY_TERMS = ("independent", "christoffel")
 # The structure used when none is named (CLI, problem files, Python API): O(p^2) functions, physically consistent.
@@ -35,9 +44,11 @@ class Unknown:
     joints: tuple[int, ...]
 
     def name(self, n_joints: int) -> str:
+        if self.kind == "rigid_body":
+            return f"B{self.joints[0] + 1}"
         labels = [str(j + 1) for j in self.joints]
         sep = "_" if n_joints > 9 else ""
-        prefix = "f" if self.kind == "friction" else "D"
+        prefix = {"friction": "f", "coulomb": "fc"}.get(self.kind, "D")
         return prefix + (sep + sep.join(labels) if sep else "".join(labels))
 
     @property
@@ -47,18 +58,21 @@ class Unknown:
 
 
 def _parse_name(name: str, n_joints: int) -> Unknown:
-    match = re.fullmatch(r"([Df])(_?)([0-9_]+)", name.strip())
+    base = re.fullmatch(r"B([1-9][0-9]*)", name.strip())
+    if base:
+        return Unknown("rigid_body", (int(base.group(1)) - 1,))
+    match = re.fullmatch(r"(D|fc|f)(_?)([0-9_]+)", name.strip())
     if not match:
-        raise StructureError(f"cannot parse unknown {name!r}: expected e.g. D11, D112, D3 or f1")
+        raise StructureError(f"cannot parse unknown {name!r}: expected e.g. D11, D112, D3, f1, fc1 or B1")
     prefix, sep, digits = match.groups()
     parts = [p for p in digits.split("_") if p] if (sep or n_joints > 9) else list(digits)
     joints = tuple(int(p) - 1 for p in parts)
     if any(j < 0 or j >= n_joints for j in joints):
         raise StructureError(f"unknown {name!r} refers to a joint outside 1..{n_joints}")
-    if prefix == "f":
+    if prefix in ("f", "fc"):
         if len(joints) != 1:
-            raise StructureError(f"friction {name!r} must name one joint, e.g. f2")
-        return Unknown("friction", joints)
+            raise StructureError(f"friction {name!r} must name one joint, e.g. {prefix}2")
+        return Unknown("friction" if prefix == "f" else "coulomb", joints)
     kind = {1: "gravity", 2: "inertia", 3: "velocity"}.get(len(joints))
     if kind is None:
         raise StructureError(f"unknown {name!r} must have 1 (D_i), 2 (D_ik) or 3 (D_ijk) joint indices")
@@ -79,6 +93,7 @@ class GreyBoxStructure:
     unknowns: tuple[Unknown, ...]
     label: str = "custom"
     velocity_terms: str = "independent"
+    rigid_body: RigidBody | None = None
 
     def __post_init__(self):
         if self.n_joints < 1:
@@ -96,6 +111,14 @@ class GreyBoxStructure:
             raise StructureError(f"structure {self.label!r} lists {duplicates} more than once")
         if not self.unknowns:
             raise StructureError(f"structure {self.label!r} has no unknowns")
+        n_base = 0 if self.rigid_body is None else len(self.rigid_body.columns)
+        beyond = [u.name(self.n_joints) for u in self.unknowns if u.kind == "rigid_body" and u.joints[0] >= n_base]
+        if beyond:
+            raise StructureError(f"structure {self.label!r}: {beyond} need a rigid-body backbone with that many "
+                                 f"base parameters (it has {n_base})")
+        if self.rigid_body is not None and self.rigid_body.n_joints != self.n_joints:
+            raise StructureError(f"structure {self.label!r} is for {self.n_joints} joints, its robot "
+                                 f"{self.rigid_body.robot!r} has {self.rigid_body.n_joints}")
 
     @property
     def names(self) -> list[str]:
@@ -109,8 +132,9 @@ class GreyBoxStructure:
         return self.names.index(name)
 
     @classmethod
-    def from_names(cls, n_joints: int, names, label: str = "custom", velocity_terms: str = "independent"):
-        return cls(n_joints, tuple(_parse_name(n, n_joints) for n in names), label, velocity_terms)
+    def from_names(cls, n_joints: int, names, label: str = "custom", velocity_terms: str = "independent",
+                   rigid_body: RigidBody | None = None):
+        return cls(n_joints, tuple(_parse_name(n, n_joints) for n in names), label, velocity_terms, rigid_body)
 
     @classmethod
     def generic(cls, n_joints: int, velocity_terms: str = "independent") -> "GreyBoxStructure":
@@ -125,6 +149,41 @@ class GreyBoxStructure:
         return cls(n_joints, tuple(unknowns), f"generic{n_joints}{suffix}", velocity_terms)
 
     @classmethod
+    def on_rigid_body(cls, robot: str, friction=FRICTION_TERMS) -> "GreyBoxStructure":
+        """The backbone B1..Bn of `robot` (name or URDF path) plus the friction terms (offsets D_i)."""
+        rigid_body = RigidBody.of(robot)
+        p = rigid_body.n_joints
+        n_base = len(rigid_body.columns)
+        full = GreyBoxStructure(p, tuple(Unknown("rigid_body", (b,)) for b in range(n_base)), RIGID_BODY,
+                                rigid_body=rigid_body).with_friction(friction)
+        q, dq, ddq = rigid_body.states()
+        y = np.zeros((len(q), p, full.n_unknowns))
+        y[:, :, :n_base] = rigid_body.multipliers(q, dq, ddq)
+        signal = {"gravity": np.ones_like(dq), "coulomb": np.sign(dq), "friction": dq}
+        for u, unknown in enumerate(full.unknowns[n_base:], start=n_base):
+            y[:, unknown.joints[0], u] = signal[unknown.kind][:, unknown.joints[0]]
+        keep = independent_columns(y.reshape(-1, full.n_unknowns), first=n_base)  # e.g. a prismatic joint's gravity
+        return GreyBoxStructure(p, tuple(full.unknowns[u] for u in keep), RIGID_BODY, rigid_body=rigid_body)
+
+    def with_friction(self, terms) -> "GreyBoxStructure":
+        """This structure with the friction terms (FRICTION_TERMS) it lacks added, per joint."""
+        unknown = [t for t in terms if t not in FRICTION_TERMS]
+        if unknown:
+            raise StructureError(f"friction terms {unknown} are not among {FRICTION_TERMS}")
+        kinds = {"viscous": "friction", "coulomb": "coulomb", "offset": "gravity"}
+        extra = [Unknown(kinds[t], (i,)) for t in FRICTION_TERMS if t in terms for i in range(self.n_joints)]
+        extra = [u for u in extra if u not in self.unknowns]
+        if not extra:
+            return self
+        return GreyBoxStructure(self.n_joints, self.unknowns + tuple(extra), self.label, self.velocity_terms,
+                                self.rigid_body)
+
+    @property
+    def fls_candidates(self) -> list[str]:
+        """Names of the unknowns that may become FLSs (every one but friction and base parameters)."""
+        return [n for n, u in zip(self.names, self.unknowns) if u.kind not in CONSTANT_KINDS]
+
+    @classmethod
     def from_toml(cls, path) -> "GreyBoxStructure":
         return cls.from_spec(read_toml(path, StructureError, "structure"), source=str(path))
 
@@ -134,20 +193,40 @@ class GreyBoxStructure:
             if key not in spec:
                 raise StructureError(f"{source}: missing key {key!r}")
         velocity_terms = spec.get("velocity_terms", "independent")
+        friction = spec.get("friction", ["viscous"])
+        if not isinstance(friction, list) or not all(isinstance(t, str) for t in friction):
+            raise StructureError(f"{source}: friction must be a list of {FRICTION_TERMS}, got {friction!r}")
         if spec["unknowns"] == "generic":
-            return cls.generic(int(spec["n_joints"]), velocity_terms)
-        return cls.from_names(int(spec["n_joints"]), spec["unknowns"], spec.get("label", Path(source).stem), velocity_terms)
+            return cls.generic(int(spec["n_joints"]), velocity_terms).with_friction(friction)
+        structure = cls.from_names(int(spec["n_joints"]), spec["unknowns"], spec.get("label", Path(source).stem),
+                                   velocity_terms)
+        return structure.with_friction(friction)
 
 
 # Inside the package (declared as package data), so a normal install finds the named structures.
 STRUCTURE_DIR = Path(__file__).resolve().parent / "structures"
 
 
-def load_structure(name_or_file: str | None, n_joints: int) -> GreyBoxStructure:
-    """A structure by file path, by name of a file in gfid_moo/greybox/structures/, `generic` or
-    `generic_lagrangian` (DEFAULT_STRUCTURE, also for None)."""
+def load_structure(name_or_file: str | None, n_joints: int, robot: str | None = None,
+                   friction=None) -> GreyBoxStructure:
+    """A structure by file path, by name of a file in gfid_moo/greybox/structures/, `generic`,
+    `generic_lagrangian` (DEFAULT_STRUCTURE, also for None) or `rigid_body` (the backbone of `robot`,
+    a robot name or URDF path). `friction` (FRICTION_TERMS) adds terms the structure lacks."""
     if name_or_file in (None, ""):
         name_or_file = DEFAULT_STRUCTURE
+    if name_or_file == RIGID_BODY:
+        if robot is None:
+            raise StructureError("structure 'rigid_body' needs the robot: a robot name or URDF file "
+                                 "(structure.robot in a problem file, --urdf on the command line)")
+        structure = GreyBoxStructure.on_rigid_body(robot, FRICTION_TERMS if friction is None else friction)
+        if structure.n_joints != n_joints:
+            raise StructureError(f"robot {robot!r} has {structure.n_joints} joints, the data has {n_joints}")
+        return structure
+    structure = _named_structure(name_or_file, n_joints)
+    return structure if friction is None else structure.with_friction(friction)
+
+
+def _named_structure(name_or_file: str, n_joints: int) -> GreyBoxStructure:
     if name_or_file == "generic":
         return GreyBoxStructure.generic(n_joints)
     if name_or_file == "generic_lagrangian":
@@ -158,7 +237,7 @@ def load_structure(name_or_file: str | None, n_joints: int) -> GreyBoxStructure:
     if not path.exists():
         known = sorted(p.stem for p in STRUCTURE_DIR.glob("*.toml"))
         raise StructureError(
-            f"structure {name_or_file!r} not found (known: generic, generic_lagrangian, {', '.join(known)})"
+            f"structure {name_or_file!r} not found (known: generic, generic_lagrangian, rigid_body, {', '.join(known)})"
         )
     structure = GreyBoxStructure.from_toml(path)
     if structure.n_joints != n_joints:

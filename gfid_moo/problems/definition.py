@@ -14,7 +14,9 @@ from gfid_moo.data.split import contiguous_split, evenly_spaced
 from gfid_moo.fuzzy import TSKLayout
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout
 from gfid_moo.greybox.regressor import regressor_blocks
-from gfid_moo.greybox.structure import DEFAULT_STRUCTURE, GreyBoxStructure, load_structure
+from gfid_moo.greybox.structure import (
+    DEFAULT_STRUCTURE, FRICTION_TERMS, GreyBoxStructure, StructureError, load_structure,
+)
 from gfid_moo.identification.least_squares import ConstantModel, fit_constants
 from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL, ReductionResult, reduce_training_set
 from gfid_moo.problems.greybox_fuzzy import (
@@ -53,7 +55,14 @@ class ProblemDefinition:
     validation_segments: int = setting("validation.segments", 2, int, doc="contiguous stretches it is split into")
     validation_guard: int = setting("validation.guard", 25, int,
                                     doc="samples dropped each side of a stretch (filter support)")
-    structure: str = setting("structure.name", DEFAULT_STRUCTURE, str, doc="structure name or file")
+    structure: str = setting("structure.name", DEFAULT_STRUCTURE, str,
+                             doc="structure name or file; rigid_body: the backbone of structure.robot")
+    structure_robot: str | None = setting("structure.robot", None, str,
+                                          doc="robot name or URDF file of the rigid_body backbone; "
+                                              "default: data.robot")
+    friction: tuple[str, ...] | None = setting("structure.friction", None, list,
+                                               doc=f"friction terms added per joint, of {FRICTION_TERMS}; "
+                                                   "default: the structure's own (rigid_body: all)")
     reduce: bool = setting("reduction.enabled", True, bool, doc="section-4 reduction of the training part")
     sn: float = setting("reduction.sn", DEFAULT_SN, float, doc="S_n, section 4")
     tol: float = setting("reduction.tol", DEFAULT_TOL, float, doc="singular-value tolerance, section 6")
@@ -98,6 +107,9 @@ class ProblemDefinition:
         for name in ("data_file", "test_file"):
             if values.get(name) is not None:
                 values[name] = _relative(values[name], path)
+        robot = values.get("structure_robot")
+        if robot is not None and Path(robot).suffix.lower() == ".urdf":
+            values["structure_robot"] = _relative(robot, path)
         definition = cls(**values)
         definition.validate()
         return definition
@@ -126,6 +138,8 @@ class ProblemDefinition:
             (1 <= self.bits <= 32, f"encoding.bits must be in [1, 32], got {self.bits}"),
             (self.ridge >= 0, f"identification.ridge must be >= 0, got {self.ridge}"),
             (self.consequent_range > 0, "fuzzy.consequent_range must be > 0"),
+            (self.friction is None or all(t in FRICTION_TERMS for t in self.friction),
+             f"structure.friction must list terms of {FRICTION_TERMS}, got {self.friction!r}"),
             (all(isinstance(m, int) and not isinstance(m, bool) and 1 <= m <= MAX_MFS
                  for m in np.atleast_1d(np.array(self.mfs_per_input, dtype=object))),
              f"fuzzy.mfs_per_input must be integers in [1, {MAX_MFS}], got {self.mfs_per_input!r}"),
@@ -220,7 +234,11 @@ class ProblemDefinition:
         name = self.structure
         if name.endswith(".toml") and not Path(name).is_absolute() and self.source != "<defaults>":
             name = str(Path(self.source).parent / name)
-        return load_structure(name, n_joints)
+        robot = self.structure_robot if self.structure_robot is not None else self.robot
+        try:
+            return load_structure(name, n_joints, robot, self.friction)
+        except StructureError as err:
+            raise ProblemFileError(f"{self.source}: [structure]: {err}") from err
 
     def _names(self, value, allowed: list[str], key: str) -> list[str]:
         if value == "all":
@@ -233,8 +251,8 @@ class ProblemDefinition:
     def _layout(self, structure: GreyBoxStructure, data: JointData, training: JointData, constants: ConstantModel,
                 blocks: np.ndarray) -> FuzzyGreyBoxLayout:
         """Candidates, inputs normalised over the whole record's q range, output scales from the training part."""
-        fls_kinds = [n for n, u in zip(structure.names, structure.unknowns) if u.kind != "friction"]
-        candidates = tuple(structure.index(n) for n in self._names(self.candidates, fls_kinds, "fuzzy.candidates"))
+        allowed = structure.fls_candidates
+        candidates = tuple(structure.index(n) for n in self._names(self.candidates, allowed, "fuzzy.candidates"))
         if not candidates:
             raise ProblemFileError(f"{self.source}: fuzzy.candidates is empty")
         joint_names = [f"q{j + 1}" for j in range(data.n_joints)]

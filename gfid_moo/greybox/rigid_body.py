@@ -1,0 +1,92 @@
+"""The rigid-body backbone of a structure: the base parameters of a robot's regressor as constant columns.
+
+tau = Y_b(q, dq, ddq) theta_b + (friction, offsets, FLS terms): Y_b the base columns of the URDF's
+rigid-body regressor (Pinocchio's joint-torque regressor with armature columns). The base columns are
+structural: chosen by pivoted QR on BASE_SAMPLES random states over the robot's path ranges (fixed
+generator), so they depend on the robot only, never on the data. With every other term constant this
+is the classical base-parameter fit.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from scipy.linalg import qr
+
+from gfid_moo.robots import load_robot
+from gfid_moo.robots.regressor import rigid_body_column_names, rigid_body_regressor
+from gfid_moo.robots.robot import Robot
+
+BASE_SAMPLES = 400
+BASE_RANK_RTOL = 1e-8
+
+
+@lru_cache(maxsize=8)
+def backbone_robot(spec: str) -> Robot:
+    """The robot named by `spec` (a name of gfid_moo.robots.load_robot or a URDF path), loaded once."""
+    return load_robot(spec)
+
+
+def random_states(robot: Robot) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """BASE_SAMPLES states (q, dq, ddq) over the robot's path ranges, always the same."""
+    rng = np.random.default_rng(0)
+    p = robot.n_joints
+    q = rng.uniform(robot.q_lower, robot.q_upper, size=(BASE_SAMPLES, p))
+    dq = rng.uniform(-robot.dq_max, robot.dq_max, size=(BASE_SAMPLES, p))
+    ddq = rng.normal(0.0, 3.0 * robot.dq_max, size=(BASE_SAMPLES, p))
+    return q, dq, ddq
+
+
+def structural_base_columns(robot: Robot, rtol: float = BASE_RANK_RTOL) -> np.ndarray:
+    """Sorted indices of a maximal independent set of rigid_body_regressor columns over random states."""
+    y = rigid_body_regressor(robot, *random_states(robot))
+    return independent_columns(y.reshape(-1, y.shape[-1]), rtol)
+
+
+def independent_columns(y: np.ndarray, rtol: float = BASE_RANK_RTOL, first: int = 0) -> np.ndarray:
+    """Sorted indices of a maximal independent set of the columns of y (pivoted QR, unit-norm columns);
+    the first `first` columns, independent themselves, are kept and the others added only where they
+    are independent of those."""
+    norms = np.linalg.norm(y, axis=0)
+    unit = y / np.where(norms > 0, norms, 1.0)
+    basis, keep = np.zeros((len(y), 0)), []
+    if first:
+        basis = np.linalg.qr(unit[:, :first])[0]
+        keep = list(range(first))
+    rest = np.arange(first, y.shape[1])
+    rest = rest[norms[rest] > 0]
+    if len(rest):
+        residual = unit[:, rest] - basis @ (basis.T @ unit[:, rest])
+        _, r, pivots = qr(residual, mode="economic", pivoting=True)
+        diag = np.abs(np.diag(r))
+        scale = diag[0] if not first else 1.0
+        keep += list(rest[pivots[: int(np.sum(diag > rtol * scale))]])
+    return np.sort(np.array(keep, dtype=int))
+
+
+@dataclass(frozen=True)
+class RigidBody:
+    """The backbone: robot spec (name or URDF path) and its base columns (indices and names)."""
+
+    robot: str
+    columns: tuple[int, ...]
+    column_names: tuple[str, ...]
+
+    @classmethod
+    def of(cls, spec: str) -> "RigidBody":
+        robot = backbone_robot(str(spec))
+        columns = structural_base_columns(robot)
+        names = rigid_body_column_names(robot)
+        return cls(str(spec), tuple(int(c) for c in columns), tuple(names[c] for c in columns))
+
+    @property
+    def n_joints(self) -> int:
+        return backbone_robot(self.robot).n_joints
+
+    def states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return random_states(backbone_robot(self.robot))
+
+    def multipliers(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """(K, p, n_base): what each base parameter multiplies in each torque equation."""
+        return rigid_body_regressor(backbone_robot(self.robot), q, dq, ddq)[:, :, list(self.columns)]
