@@ -119,6 +119,41 @@ def cmd_lsq(args) -> int:
     return 0
 
 
+def cmd_baseline(args) -> int:
+    """The classical fit: base parameters of the URDF's rigid-body regressor and friction, by least squares."""
+    from gfid_moo.atomic import check_output_dir, write_text_atomic
+    from gfid_moo.data.files import read_joint_data
+    from gfid_moo.greybox.model_file import constant_model, save_model
+    from gfid_moo.greybox.structure import load_structure
+    from gfid_moo.identification.least_squares import fit_constants, relative_rms_error
+
+    out = check_output_dir(args.out) if args.out else None
+    data = read_joint_data(args.data)
+    test = read_joint_data(args.test, n_joints=data.n_joints) if args.test else None
+    structure = load_structure("rigid_body", data.n_joints, args.urdf, _friction_terms(args.friction))
+    model = fit_constants(structure, data)
+    errors = {"training": 100 * relative_rms_error(model.predict(data), data.tau)}
+    if test is not None:
+        errors["test"] = 100 * relative_rms_error(model.predict(test), test.tau)
+    summary = {"robot": args.urdf, "friction": args.friction, "n_base_parameters": len(structure.rigid_body.columns),
+               "n_unknowns": structure.n_unknowns, "cond": model.cond_,
+               "samples": {"training": data.n_samples, "test": 0 if test is None else test.n_samples},
+               **{f"{part}_rel_rms_percent": e.tolist() for part, e in errors.items()}}
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        save_model(constant_model(structure, model.x_, data.q.min(axis=0), data.q.max(axis=0)), out / "model.json",
+                   meta={"command": "baseline", "data": str(args.data), **summary})
+        write_text_atomic(out / "baseline.json", _json(summary) + "\n")
+    if args.json:
+        print(_json(summary))
+        return 0
+    print(f"classical fit on {args.urdf}: {summary['n_base_parameters']} base parameters + friction "
+          f"({args.friction}), {structure.n_unknowns} unknowns, cond {model.cond_:.4g}")
+    for part, e in errors.items():
+        print(f"  {part:8s} relative RMS error per joint [%]: " + " ".join(f"{v:.3g}" for v in e))
+    return 0
+
+
 def cmd_reduce(args) -> int:
     from gfid_moo.data.files import read_joint_data, write_joint_data
     from gfid_moo.greybox.regressor import regressor_blocks
@@ -307,6 +342,15 @@ def build_parser() -> argparse.ArgumentParser:
             command.add_argument("--sn", type=float, default=DEFAULT_SN, help="condition-number bound S_n")
             command.add_argument("--tol", type=float, default=DEFAULT_TOL, help="singular-value change tolerance")
             command.add_argument("--out", default=None, help="write the selected samples to this data file")
+    baseline = sub.add_parser("baseline", help="the classical fit: URDF base parameters + friction by least squares")
+    baseline.add_argument("data", help="training data file (.csv or .parquet)")
+    baseline.add_argument("--urdf", required=True, help="robot name (e.g. panda) or URDF file")
+    baseline.add_argument("--friction", default="viscous,coulomb,offset", help="friction terms, comma separated")
+    baseline.add_argument("--test", default=None, help="test data file (kept apart)")
+    baseline.add_argument("--out", default=None, help="output folder: baseline.json and model.json (for predict)")
+    baseline.add_argument("--json", action="store_true", help="print one JSON object")
+    baseline.set_defaults(run=cmd_baseline)
+
     identify = sub.add_parser("identify", help="evolve the fuzzy grey-box model (section 5)")
     identify.add_argument("data", nargs="?", default=None, help="training data file (default: as the problem says)")
     identify.add_argument("--problem", required=True, help="problem definition, e.g. problems/scara.toml")
