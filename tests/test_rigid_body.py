@@ -82,3 +82,57 @@ def test_backbone_model_file_round_trip(tmp_path):
     loaded = load_model(tmp_path / "model.json")
     assert loaded.layout.structure.rigid_body == structure.rigid_body
     assert np.allclose(loaded.predict(data), fitted.predict(data))
+
+
+def test_inertia_residuals_are_zero_in_the_constant_model():
+    robot = load_robot("vertical_arm")
+    data = random_test_path(robot, n_samples=2000, seed=2)
+    plain = fit_constants(load_structure("rigid_body", 2, "vertical_arm"), data)
+    with_residuals = load_structure("rigid_body", 2, "vertical_arm", residuals="inertia")
+    assert with_residuals.fls_only == ("D11", "D12", "D22")
+    assert with_residuals.velocity_terms == "christoffel"
+    model = fit_constants(with_residuals, data)
+    assert np.all(model.x_[[with_residuals.index(n) for n in with_residuals.fls_only]] == 0)
+    assert np.allclose(model.predict(data), plain.predict(data), atol=1e-9 * np.abs(data.tau).max())
+
+
+def test_an_fls_only_unknown_without_its_fls_fits_no_column(tmp_path):
+    from gfid_moo.problems.definition import load_problem
+
+    robot = load_robot("vertical_arm")
+    write_joint_data(random_test_path(robot, n_samples=1500, seed=0), tmp_path / "train.csv")
+    path = tmp_path / "arm.toml"
+    path.write_text('[data]\nfile = "train.csv"\n[structure]\nname = "rigid_body"\nrobot = "vertical_arm"\n'
+                    'residuals = "inertia"\n[reduction]\nenabled = false\n[fuzzy]\nmfs_per_input = 2\n')
+    built = load_problem(path)
+    problem = built.problem
+    off = problem.decode(problem.xl[None])
+    fitted = problem.fit.fit(problem.layout, off.fls, np.zeros_like(off.fls_on), problem.workspace)
+    assert fitted.n_columns[0] == len(built.constants.structure.constant_indices)
+
+
+def test_residuals_need_the_backbone():
+    with pytest.raises(StructureError, match="'rigid_body' only"):
+        load_structure("generic", 2, residuals="inertia")
+
+
+def test_backbone_with_residuals_round_trips_through_a_model_file(tmp_path):
+    structure = load_structure("rigid_body", 2, "vertical_arm", residuals="inertia")
+    model = constant_model(structure, np.arange(structure.n_unknowns, dtype=float), [-1.0, -1.0], [1.0, 1.0])
+    save_model(model, tmp_path / "model.json")
+    assert load_model(tmp_path / "model.json").layout.structure == structure
+
+
+def test_baseline_command_reports_training_and_test_errors(tmp_path, capsys):
+    import json
+
+    from gfid_moo.cli import main
+
+    robot = load_robot("vertical_arm")
+    write_joint_data(random_test_path(robot, n_samples=2000, seed=0), tmp_path / "train.csv")
+    write_joint_data(random_test_path(robot, n_samples=500, seed=1), tmp_path / "test.csv")
+    assert main(["baseline", str(tmp_path / "train.csv"), "--urdf", "vertical_arm", "--test",
+                 str(tmp_path / "test.csv"), "--out", str(tmp_path / "out"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert max(summary["test_rel_rms_percent"]) < 1e-6  # noise-free data of the same robot: exact
+    assert (tmp_path / "out" / "model.json").exists() and (tmp_path / "out" / "baseline.json").exists()

@@ -147,14 +147,20 @@ class LeastSquaresFit:
         relevant = premise.input_relevant.reshape(n_ind, n_c, -1)
         use = fls_on & active_rule.any(axis=2)
         fls_width = active_rule.sum(axis=2) * (1 + relevant.sum(axis=2)) * use
-        n_columns = structure.n_unknowns - use.sum(axis=1) + fls_width.sum(axis=1)
+        candidate_of = {u: c for c, u in enumerate(layout.candidates)}
+        has_constant = np.isin(np.arange(structure.n_unknowns), structure.constant_indices)
+
+        def widths(use):
+            width = np.broadcast_to(has_constant.astype(int), (n_ind, structure.n_unknowns)).copy()
+            for u, c in candidate_of.items():
+                width[:, u] = np.where(use[:, c], fls_width[:, c], width[:, u])
+            return width
+
+        n_columns = widths(use).sum(axis=1)
         if max_columns is not None:
             use = use & (n_columns <= max_columns)[:, None]
             fls_width = fls_width * use
-        candidate_of = {u: c for c, u in enumerate(layout.candidates)}
-        width = np.ones((n_ind, structure.n_unknowns), int)
-        for u, c in candidate_of.items():
-            width[:, u] = np.where(use[:, c], fls_width[:, c], 1)
+        width = widths(use)
         offset = np.cumsum(width, axis=1) - width
         n_built = width.sum(axis=1)
         a = np.zeros((n_ind, k, p, int(n_built.max())))
@@ -164,6 +170,7 @@ class LeastSquaresFit:
         for u in range(structure.n_unknowns):
             c = candidate_of.get(u)
             constant = everyone if c is None else np.flatnonzero(~use[:, c])
+            constant = constant if has_constant[u] else constant[:0]
             a[constant, :, :, offset[constant, u]] = ws.w[None, :, :, u]
             owner[constant, offset[constant, u]], index[constant, offset[constant, u]] = u, -1
             if c is None:

@@ -94,7 +94,8 @@ def _rigid_body_entry(structure: GreyBoxStructure) -> dict:
     if structure.rigid_body is None:
         return {}
     return {"rigid_body": {"robot": structure.rigid_body.robot, "columns": list(structure.rigid_body.columns),
-                           "parameters": list(structure.rigid_body.column_names)}}
+                           "parameters": list(structure.rigid_body.column_names)},
+            "fls_only": list(structure.fls_only)}
 
 
 def _rigid_body_of(st: dict, source: str) -> RigidBody | None:
@@ -143,7 +144,7 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
         structure = GreyBoxStructure.from_names(int(_require(st, "n_joints", source)),
                                                 _list(st, "unknowns", source, "structure.unknowns"),
                                                 st.get("label", "model"), st.get("velocity_terms", "independent"),
-                                                _rigid_body_of(st, source))
+                                                _rigid_body_of(st, source), st.get("fls_only", ()))
         inputs = _require(spec, "inputs", source)
         joint_names = _list(inputs, "joints", source, "inputs.joints")
         allowed = [f"q{j + 1}" for j in range(structure.n_joints)]

@@ -26,6 +26,7 @@ CONSTANT_KINDS = ("friction", "coulomb", "rigid_body")  # never an FLS
 # viscous f_i dq_i, Coulomb fc_i sign(dq_i), offset D_i (the gravity function, constant or FLS)
 FRICTION_TERMS = ("viscous", "coulomb", "offset")
 RIGID_BODY = "rigid_body"  # the structure name of the backbone
+RESIDUALS = ("inertia",)  # FLS-only terms a backbone may add
 # independent: the paper's D_ijk of eq. (1); christoffel: C qd = Hdot qd - 1/2 grad_q(qd' H qd) from H(q).
 VELOCITY_TERMS = ("independent", "christoffel")
 # The structure used when none is named (CLI, problem files, Python API): O(p^2) functions, physically consistent.
@@ -94,6 +95,7 @@ class GreyBoxStructure:
     label: str = "custom"
     velocity_terms: str = "independent"
     rigid_body: RigidBody | None = None
+    fls_only: tuple[str, ...] = ()  # unknowns that are zero unless an FLS: residuals on the backbone
 
     def __post_init__(self):
         if self.n_joints < 1:
@@ -116,6 +118,9 @@ class GreyBoxStructure:
         if beyond:
             raise StructureError(f"structure {self.label!r}: {beyond} need a rigid-body backbone with that many "
                                  f"base parameters (it has {n_base})")
+        bad = [n for n in self.fls_only if n not in names or self.unknowns[names.index(n)].kind in CONSTANT_KINDS]
+        if bad:
+            raise StructureError(f"structure {self.label!r}: fls_only {bad} must name unknowns that may be FLSs")
         if self.rigid_body is not None and self.rigid_body.n_joints != self.n_joints:
             raise StructureError(f"structure {self.label!r} is for {self.n_joints} joints, its robot "
                                  f"{self.rigid_body.robot!r} has {self.rigid_body.n_joints}")
@@ -128,13 +133,19 @@ class GreyBoxStructure:
     def n_unknowns(self) -> int:
         return len(self.unknowns)
 
+    @property
+    def constant_indices(self) -> list[int]:
+        """The unknowns that have a constant (all but fls_only)."""
+        return [u for u, name in enumerate(self.names) if name not in self.fls_only]
+
     def index(self, name: str) -> int:
         return self.names.index(name)
 
     @classmethod
     def from_names(cls, n_joints: int, names, label: str = "custom", velocity_terms: str = "independent",
-                   rigid_body: RigidBody | None = None):
-        return cls(n_joints, tuple(_parse_name(n, n_joints) for n in names), label, velocity_terms, rigid_body)
+                   rigid_body: RigidBody | None = None, fls_only=()):
+        return cls(n_joints, tuple(_parse_name(n, n_joints) for n in names), label, velocity_terms, rigid_body,
+                   tuple(fls_only))
 
     @classmethod
     def generic(cls, n_joints: int, velocity_terms: str = "independent") -> "GreyBoxStructure":
@@ -149,8 +160,9 @@ class GreyBoxStructure:
         return cls(n_joints, tuple(unknowns), f"generic{n_joints}{suffix}", velocity_terms)
 
     @classmethod
-    def on_rigid_body(cls, robot: str, friction=FRICTION_TERMS) -> "GreyBoxStructure":
-        """The backbone B1..Bn of `robot` (name or URDF path) plus the friction terms (offsets D_i)."""
+    def on_rigid_body(cls, robot: str, friction=FRICTION_TERMS, residuals: str | None = None) -> "GreyBoxStructure":
+        """The backbone B1..Bn of `robot` (name or URDF path) plus the friction terms (offsets D_i) and, with
+        residuals = "inertia", the inertia functions D_ik(q) as FLS-only residuals (Christoffel velocity terms)."""
         rigid_body = RigidBody.of(robot)
         p = rigid_body.n_joints
         n_base = len(rigid_body.columns)
@@ -163,7 +175,15 @@ class GreyBoxStructure:
         for u, unknown in enumerate(full.unknowns[n_base:], start=n_base):
             y[:, unknown.joints[0], u] = signal[unknown.kind][:, unknown.joints[0]]
         keep = independent_columns(y.reshape(-1, full.n_unknowns), first=n_base)  # e.g. a prismatic joint's gravity
-        return GreyBoxStructure(p, tuple(full.unknowns[u] for u in keep), RIGID_BODY, rigid_body=rigid_body)
+        unknowns = tuple(full.unknowns[u] for u in keep)
+        if residuals is None:
+            return GreyBoxStructure(p, unknowns, RIGID_BODY, rigid_body=rigid_body)
+        if residuals not in RESIDUALS:
+            raise StructureError(f"residuals must be one of {RESIDUALS} or None, got {residuals!r}")
+        inertia = tuple(Unknown("inertia", (i, k)) for i in range(p) for k in range(i, p))
+        names = [u.name(p) for u in inertia]
+        return GreyBoxStructure(p, unknowns + inertia, f"{RIGID_BODY}_{residuals}", "christoffel", rigid_body,
+                                tuple(names))
 
     def with_friction(self, terms) -> "GreyBoxStructure":
         """This structure with the friction terms (FRICTION_TERMS) it lacks added, per joint."""
@@ -176,7 +196,7 @@ class GreyBoxStructure:
         if not extra:
             return self
         return GreyBoxStructure(self.n_joints, self.unknowns + tuple(extra), self.label, self.velocity_terms,
-                                self.rigid_body)
+                                self.rigid_body, self.fls_only)
 
     @property
     def fls_candidates(self) -> list[str]:
@@ -208,20 +228,23 @@ STRUCTURE_DIR = Path(__file__).resolve().parent / "structures"
 
 
 def load_structure(name_or_file: str | None, n_joints: int, robot: str | None = None,
-                   friction=None) -> GreyBoxStructure:
+                   friction=None, residuals: str | None = None) -> GreyBoxStructure:
     """A structure by file path, by name of a file in gfid_moo/greybox/structures/, `generic`,
     `generic_lagrangian` (DEFAULT_STRUCTURE, also for None) or `rigid_body` (the backbone of `robot`,
-    a robot name or URDF path). `friction` (FRICTION_TERMS) adds terms the structure lacks."""
+    a robot name or URDF path; `residuals` see GreyBoxStructure.on_rigid_body). `friction` (FRICTION_TERMS)
+    adds terms the structure lacks."""
     if name_or_file in (None, ""):
         name_or_file = DEFAULT_STRUCTURE
     if name_or_file == RIGID_BODY:
         if robot is None:
             raise StructureError("structure 'rigid_body' needs the robot: a robot name or URDF file "
                                  "(structure.robot in a problem file, --urdf on the command line)")
-        structure = GreyBoxStructure.on_rigid_body(robot, FRICTION_TERMS if friction is None else friction)
+        structure = GreyBoxStructure.on_rigid_body(robot, FRICTION_TERMS if friction is None else friction, residuals)
         if structure.n_joints != n_joints:
             raise StructureError(f"robot {robot!r} has {structure.n_joints} joints, the data has {n_joints}")
         return structure
+    if residuals is not None:
+        raise StructureError(f"residuals apply to structure 'rigid_body' only, not {name_or_file!r}")
     structure = _named_structure(name_or_file, n_joints)
     return structure if friction is None else structure.with_friction(friction)
 

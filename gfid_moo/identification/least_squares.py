@@ -115,16 +115,20 @@ def fit_constants(
             f"{data.source}: {data.n_samples} samples x {data.n_joints} joints give fewer equations than the "
             f"{structure.n_unknowns} unknowns of structure {structure.label!r}"
         )
-    blocks = regressor_blocks(structure, data)
+    constant = structure.constant_indices  # FLS-only unknowns are zero in the constant model
+    blocks = regressor_blocks(structure, data)[:, :, constant]
     solution = solve_blocks(blocks, data.tau, scale_columns, rcond)
-    if solution.rank < structure.n_unknowns:
+    if solution.rank < len(constant):
         null = np.abs(solution.right_vectors[solution.rank:]).max(axis=0)
-        involved = [structure.names[i] for i in np.flatnonzero(null > 1e-6)]
+        involved = [structure.names[constant[i]] for i in np.flatnonzero(null > 1e-6)]
         raise DataError(
             f"{data.source}: the data cannot separate the unknowns {involved} of structure "
-            f"{structure.label!r} (regressor rank {solution.rank} < {structure.n_unknowns})"
+            f"{structure.label!r} (regressor rank {solution.rank} < {len(constant)})"
         )
-    s_unscaled = singular_values(_triangular_factor(blocks, data.tau, np.ones(structure.n_unknowns))[0])
+    s_unscaled = singular_values(_triangular_factor(blocks, data.tau, np.ones(len(constant)))[0])
+    x, std, scale = (np.zeros(structure.n_unknowns) for _ in range(3))
+    x[constant], std[constant], scale[constant] = solution.x, solution.std, solution.scale
+    solution = solution._replace(x=x, std=std, scale=scale)
     return ConstantModel(
         structure=structure, x_=solution.x, std_=solution.std, cond_=condition_number(solution.singular_values),
         cond_unscaled_=condition_number(s_unscaled), singular_values_=solution.singular_values,

@@ -15,7 +15,7 @@ from gfid_moo.fuzzy import TSKLayout
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout
 from gfid_moo.greybox.regressor import regressor_blocks
 from gfid_moo.greybox.structure import (
-    DEFAULT_STRUCTURE, FRICTION_TERMS, GreyBoxStructure, StructureError, load_structure,
+    DEFAULT_STRUCTURE, FRICTION_TERMS, RESIDUALS, GreyBoxStructure, StructureError, load_structure,
 )
 from gfid_moo.identification.least_squares import ConstantModel, fit_constants
 from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL, ReductionResult, reduce_training_set
@@ -60,6 +60,8 @@ class ProblemDefinition:
     structure_robot: str | None = setting("structure.robot", None, str,
                                           doc="robot name or URDF file of the rigid_body backbone; "
                                               "default: data.robot")
+    residuals: str | None = setting("structure.residuals", None, str, RESIDUALS,
+                                    doc="rigid_body only: inertia = the D_ik(q) as FLS-only residual terms")
     friction: tuple[str, ...] | None = setting("structure.friction", None, list,
                                                doc=f"friction terms added per joint, of {FRICTION_TERMS}; "
                                                    "default: the structure's own (rigid_body: all)")
@@ -118,7 +120,7 @@ class ProblemDefinition:
         src = self.source
         for key, f in self.settings().items():
             value, choices = getattr(self, f.name), f.metadata["choices"]
-            if choices is not None and value not in choices:
+            if choices is not None and value is not None and value not in choices:
                 raise ProblemFileError(f"{src}: {key} must be one of {choices}, got {value!r}")
             if isinstance(value, float) and not math.isfinite(value):
                 raise ProblemFileError(f"{src}: {key} must be finite, got {value!r}")
@@ -180,7 +182,9 @@ class ProblemDefinition:
         reduction = None
         reduced = np.arange(0)
         if self.reduce:
-            reduction = reduce_training_set(training_blocks, sn=self.sn, tol=self.tol, column_names=structure.names)
+            constant = structure.constant_indices
+            reduction = reduce_training_set(training_blocks[:, :, constant], sn=self.sn, tol=self.tol,
+                                            column_names=[structure.names[u] for u in constant])
             reduced = np.sort(reduction.selected_)
         fit = training.subset(self._fit_rows(structure, training.n_samples, reduced))
         refit = fit if self.fit_set == "reduced" else training
@@ -222,11 +226,11 @@ class ProblemDefinition:
     def _column_limit(self, structure: GreyBoxStructure, n_fit: int, n_joints: int) -> int:
         """Columns a model may fit on n_fit samples; refuses a structure that does not fit at all."""
         limit = min(self.max_columns, int(n_fit * n_joints / self.equations_per_column))
-        if structure.n_unknowns > limit:
+        if len(structure.constant_indices) > limit:
             raise ProblemFileError(
                 f"{self.source}: the fit set of {n_fit} samples x {n_joints} joints allows {limit} columns at "
                 f"training.equations_per_column = {self.equations_per_column:g}, fewer than the "
-                f"{structure.n_unknowns} unknowns of {structure.label!r}: give more data, a larger "
+                f"{len(structure.constant_indices)} constants of {structure.label!r}: give more data, a larger "
                 "training.max_columns or a smaller structure")
         return limit
 
@@ -236,7 +240,7 @@ class ProblemDefinition:
             name = str(Path(self.source).parent / name)
         robot = self.structure_robot if self.structure_robot is not None else self.robot
         try:
-            return load_structure(name, n_joints, robot, self.friction)
+            return load_structure(name, n_joints, robot, self.friction, self.residuals)
         except StructureError as err:
             raise ProblemFileError(f"{self.source}: [structure]: {err}") from err
 
