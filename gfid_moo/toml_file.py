@@ -16,3 +16,14 @@ def read_toml(path, error: type[Exception], what: str) -> dict:
         raise error(f"{path}: {what} file is not UTF-8 text: {err}") from err
     except tomllib.TOMLDecodeError as err:
         raise error(f"{path}: not valid TOML: {err}") from err
+
+
+def check_type(value, types, where: str, error: type[Exception]):
+    """`value` if it is of `types` (a type or a tuple of them; an int where float is allowed comes back as
+    float, a bool passes only where bool is listed); otherwise `error` "{where} must be {types}, got ..."."""
+    types = types if isinstance(types, tuple) else (types,)
+    if float in types and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if not isinstance(value, types) or (bool not in types and isinstance(value, bool)):
+        raise error(f"{where} must be {' or '.join(t.__name__ for t in types)}, got {value!r}")
+    return value

@@ -22,7 +22,7 @@ from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL, Reduction
 from gfid_moo.problems.greybox_fuzzy import (
     CONSEQUENT_MODES, ENCODINGS, ERROR_ESTIMATES, ERROR_MEASURES, GreyBoxFuzzyProblem,
 )
-from gfid_moo.toml_file import read_toml
+from gfid_moo.toml_file import check_type, read_toml
 
 FIT_SETS = ("sized", "reduced", "all")
 MAX_MFS = 9  # per input: the rule grid grows as the product over inputs
@@ -103,7 +103,8 @@ class ProblemDefinition:
         for key, value in _flatten(spec, tables, str(path)):
             if key not in known:
                 raise ProblemFileError(f"{path}: unknown key {key!r} (known: {', '.join(sorted(known))})")
-            values[known[key].name] = _typed(value, known[key], f"{path}: {key}")
+            value = check_type(value, known[key].metadata["types"], f"{path}: {key}", ProblemFileError)
+            values[known[key].name] = tuple(value) if isinstance(value, list) else value
         if "data_file" in values and "robot" not in values:
             values["robot"] = None
         for name in ("data_file", "test_file"):
@@ -316,16 +317,6 @@ def _flatten(spec: dict, tables: set[str], source: str):
             raise ProblemFileError(f"{source}: [{key}] must be a table")
         else:
             yield key, value
-
-
-def _typed(value, f, where: str):
-    types = f.metadata["types"]
-    if float in types and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    if not isinstance(value, types) or (bool not in types and isinstance(value, bool)):
-        names = " or ".join(t.__name__ for t in types)
-        raise ProblemFileError(f"{where} must be {names}, got {value!r}")
-    return tuple(value) if isinstance(value, list) else value
 
 
 def _relative(value: str, path: Path) -> str:

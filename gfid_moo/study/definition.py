@@ -19,7 +19,7 @@ from pathlib import Path
 
 from gfid_moo.algorithms.factory import ALGORITHMS
 from gfid_moo.algorithms.multi_population_ga import DEFAULT_SUBPOPULATIONS
-from gfid_moo.toml_file import read_toml
+from gfid_moo.toml_file import check_type, read_toml
 
 PYMOO_PREFIX = "pymoo:"
 KEYS = {"label": str, "problems": list, "algorithms": list, "seeds": (int, list), "n_evals": (int, dict),
@@ -105,7 +105,9 @@ class StudyDefinition:
             values.update(overrides)
             where.update(dict.fromkeys(overrides, "quick."))
         for key, value in values.items():
-            _check_type(key, value, KEYS[key], f"{src}: {where[key]}{key}")
+            check_type(value, KEYS[key], f"{src}: {where[key]}{key}", StudyFileError)
+            if key in ("problems", "algorithms") and not all(isinstance(v, str) for v in value):
+                raise StudyFileError(f"{src}: {where[key]}{key} must be a list of strings, got {value!r}")
         base = Path(src).parent if src not in ("<dict>", "<code>") else Path.cwd()
         problems = tuple(_problem(p, base, f"{src}: {where['problems']}problems") for p in values["problems"])
         seeds = values["seeds"]
@@ -181,17 +183,6 @@ def _check_keys(spec: dict, allowed: set, src: str, prefix: str) -> None:
     for key in spec:
         if key not in allowed:
             raise StudyFileError(f"{src}: unknown key {prefix}{key!r} (known: {', '.join(sorted(allowed))})")
-
-
-def _check_type(key: str, value, expected, where: str) -> None:
-    types = expected if isinstance(expected, tuple) else (expected,)
-    if float in types and isinstance(value, int) and not isinstance(value, bool):
-        return
-    if isinstance(value, bool) or not isinstance(value, types):
-        names = " or ".join("list" if t is list else t.__name__ for t in types)
-        raise StudyFileError(f"{where} must be {names}, got {value!r}")
-    if key in ("problems", "algorithms") and not all(isinstance(v, str) for v in value):
-        raise StudyFileError(f"{where} must be a list of strings, got {value!r}")
 
 
 def _problem(entry: str, base: Path, where: str) -> ProblemRef:
