@@ -23,7 +23,7 @@ import pinocchio as pin
 from scipy.linalg import qr, solve_triangular
 
 from gfid_moo.data.joint_data import DataError, JointData
-from gfid_moo.identification.least_squares import relative_rms_error  # noqa: F401 (part of this module's API)
+from gfid_moo.identification.least_squares import triangular_factor
 from gfid_moo.robots.robot import Robot
 
 INERTIAL_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
@@ -128,13 +128,13 @@ def fit_base_parameters(robot: Robot, data: JointData, *, rtol: float = DEFAULT_
     if k * robot.n_joints < n:
         raise DataError(f"{data.source}: {k * robot.n_joints} equations for {n} base parameters")
     scale = np.linalg.norm(sample[:, :, columns].reshape(-1, n), axis=0) / np.sqrt(sample.shape[0])
-    r = np.zeros((0, n))
-    qtb = np.zeros(0)
-    for start in range(0, k, CHUNK_SAMPLES):
-        rows = slice(start, start + CHUNK_SAMPLES)
-        y = full_regressor(robot, data.q[rows], data.dq[rows], data.ddq[rows])[:, :, columns]
-        q_factor, r = np.linalg.qr(np.vstack([r, y.reshape(-1, n) / scale]))
-        qtb = q_factor.T @ np.concatenate([qtb, data.tau[rows].reshape(-1)])
+
+    def chunks():  # the regressor of CHUNK_SAMPLES samples at a time: memory independent of K
+        for start in range(0, k, CHUNK_SAMPLES):
+            rows = slice(start, start + CHUNK_SAMPLES)
+            yield full_regressor(robot, data.q[rows], data.dq[rows], data.ddq[rows])[:, :, columns], data.tau[rows]
+
+    r, qtb = triangular_factor(chunks(), scale)
     x = solve_triangular(r, qtb) / scale
     s = np.linalg.svd(r, compute_uv=False)
     model = BaseParameterModel(

@@ -61,17 +61,22 @@ def relative_rms_error(predicted, measured) -> np.ndarray:
     return np.sqrt(np.mean((predicted - measured) ** 2, axis=-2) / np.mean(measured**2, axis=0))
 
 
-def _triangular_factor(blocks: np.ndarray, targets: np.ndarray, scale: np.ndarray):
-    """R and Q^T b of the stacked, column-scaled system, chunk by chunk (TSQR)."""
-    n = blocks.shape[2]
+def triangular_factor(chunks, scale: np.ndarray):
+    """R and Q^T b of the stacked, column-scaled system given in chunks (blocks (k, p, n), targets (k, p)),
+    one chunk at a time (TSQR): memory of one chunk and R, whatever the number of samples."""
+    n = len(scale)
     r = np.zeros((0, n))
     qtb = np.zeros(0)
-    for start in range(0, blocks.shape[0], CHUNK_SAMPLES):
-        a = blocks[start:start + CHUNK_SAMPLES].reshape(-1, n) / scale
-        b = targets[start:start + CHUNK_SAMPLES].reshape(-1)
-        q, r = np.linalg.qr(np.vstack([r, a]))
-        qtb = q.T @ np.concatenate([qtb, b])
+    for blocks, targets in chunks:
+        q, r = np.linalg.qr(np.vstack([r, blocks.reshape(-1, n) / scale]))
+        qtb = q.T @ np.concatenate([qtb, targets.reshape(-1)])
     return r, qtb
+
+
+def sample_chunks(blocks: np.ndarray, targets: np.ndarray, size: int = CHUNK_SAMPLES):
+    """(blocks, targets) of `size` samples at a time, for triangular_factor."""
+    for start in range(0, blocks.shape[0], size):
+        yield blocks[start:start + size], targets[start:start + size]
 
 
 class BlockSolution(NamedTuple):
@@ -94,7 +99,7 @@ def solve_blocks(blocks: np.ndarray, targets: np.ndarray, scale_columns: bool = 
         raise DataError(f"{k} samples x {p} joints = {k * p} equations for {n} unknowns: need at least {n}")
     rms = column_rms(blocks)
     scale = np.where(rms > 0, rms, 1.0) if scale_columns else np.ones(n)
-    r, qtb = _triangular_factor(blocks, targets, scale)
+    r, qtb = triangular_factor(sample_chunks(blocks, targets), scale)
     u, s, vt = np.linalg.svd(r, full_matrices=False)
     keep = s > rcond * s[0]
     s_inv = np.where(keep, 1.0 / np.where(keep, s, 1.0), 0.0)
@@ -125,7 +130,7 @@ def fit_constants(
             f"{data.source}: the data cannot separate the unknowns {involved} of structure "
             f"{structure.label!r} (regressor rank {solution.rank} < {len(constant)})"
         )
-    s_unscaled = singular_values(_triangular_factor(blocks, data.tau, np.ones(len(constant)))[0])
+    s_unscaled = singular_values(triangular_factor(sample_chunks(blocks, data.tau), np.ones(len(constant)))[0])
     x, std, scale = (np.zeros(structure.n_unknowns) for _ in range(3))
     x[constant], std[constant], scale[constant] = solution.x, solution.std, solution.scale
     solution = solution._replace(x=x, std=std, scale=scale)
