@@ -2,7 +2,8 @@
 
 D_u(q) = c_u + s_u FLS_u(x), x = 2 (q - q_lower) / (q_upper - q_lower) - 1 the normalised joint
 positions; tau = sum_u D_u W_u + grad_q D_u . V_u (eq. 1, with V from the Christoffel symbols
-when the structure derives its velocity terms from H).
+when the structure derives its velocity terms from H). Beyond the paper, an offset D_i may also be
+an FLS of joint velocities (friction: Coulomb, Stribeck), each candidate of its own inputs.
 """
 from __future__ import annotations
 
@@ -31,6 +32,10 @@ class FuzzyGreyBoxLayout:
     q_upper: np.ndarray
     tsk: TSKLayout
     output_scale: np.ndarray = field(default=None)
+    # per candidate, its inputs as indices into [q, dq] (j < p: q_j, j >= p: dq_{j-p}); None: input_joints
+    candidate_inputs: tuple[tuple[int, ...], ...] | None = None
+    dq_lower: np.ndarray | None = None
+    dq_upper: np.ndarray | None = None
 
     def __post_init__(self):
         n_candidates = len(self.candidates)
@@ -44,20 +49,55 @@ class FuzzyGreyBoxLayout:
             if self.structure.unknowns[u].kind in CONSTANT_KINDS:
                 raise ValueError(f"{self.structure.names[u]}: friction and base parameters are constants "
                                  "(eq. 2), not FLSs")
+        if self.candidate_inputs is None:
+            return
+        p = self.structure.n_joints
+        if len(self.candidate_inputs) != n_candidates or any(len(i) != self.tsk.n_inputs for i in self.candidate_inputs):
+            raise ValueError(f"candidate_inputs must give {self.tsk.n_inputs} inputs for each of {n_candidates} "
+                             "candidates")
+        uses_dq = any(j >= p for inputs in self.candidate_inputs for j in inputs)
+        if uses_dq and (self.dq_lower is None or self.dq_upper is None):
+            raise ValueError("velocity inputs need dq_lower and dq_upper")
+        not_offsets = [n for c, n in enumerate(self.candidate_names)
+                       if any(j >= p for j in self.candidate_inputs[c])
+                       and self.structure.unknowns[self.candidates[c]].kind != "gravity"]
+        if not_offsets:
+            raise ValueError(f"{not_offsets}: only offsets D_i may depend on joint velocities (H(q) may not)")
 
     @property
     def candidate_names(self) -> list[str]:
         return [self.structure.names[u] for u in self.candidates]
 
-    def normalise(self, q: np.ndarray) -> np.ndarray:
-        lo = self.q_lower[list(self.input_joints)]
-        hi = self.q_upper[list(self.input_joints)]
-        return 2.0 * (q[:, list(self.input_joints)] - lo) / (hi - lo) - 1.0
+    def signals(self, c: int) -> list[int]:
+        """Candidate c's inputs as indices into [q, dq]."""
+        return list(self.input_joints if self.candidate_inputs is None else self.candidate_inputs[c])
 
-    @property
-    def dx_dq(self) -> np.ndarray:
-        """(n_inputs,) chain-rule factor of the normalisation."""
-        joints = list(self.input_joints)
+    def input_names(self, c: int) -> list[str]:
+        p = self.structure.n_joints
+        return [f"q{j + 1}" if j < p else f"dq{j - p + 1}" for j in self.signals(c)]
+
+    def _bounds(self):
+        if self.dq_lower is None:
+            return self.q_lower, self.q_upper
+        return np.concatenate([self.q_lower, self.dq_lower]), np.concatenate([self.q_upper, self.dq_upper])
+
+    def normalise(self, q: np.ndarray, dq: np.ndarray | None = None) -> np.ndarray:
+        """x (K, n_inputs) of every candidate, or (n_candidates, K, n_inputs) with candidate_inputs."""
+        lower, upper = self._bounds()
+        signal = q if dq is None else np.concatenate([q, dq], axis=1)
+
+        def scaled(joints):
+            x = 2.0 * (signal[:, joints] - lower[joints]) / (upper[joints] - lower[joints]) - 1.0
+            velocity = np.asarray(joints) >= self.structure.n_joints  # held at the edge beyond the data's speeds
+            return np.where(velocity, np.clip(x, -1.0, 1.0), x)
+
+        if self.candidate_inputs is None:
+            return scaled(list(self.input_joints))
+        return np.stack([scaled(self.signals(c)) for c in range(len(self.candidates))])
+
+    def dx_dq(self, c: int = 0) -> np.ndarray:
+        """(n_inputs,) chain-rule factor of candidate c's normalisation (position inputs only)."""
+        joints = self.signals(c)
         return 2.0 / (self.q_upper[joints] - self.q_lower[joints])
 
 
@@ -65,7 +105,7 @@ class FuzzyGreyBoxLayout:
 class Workspace:
     """Everything a dataset contributes to the model evaluation (the Pinocchio `Data` idea)."""
 
-    x: np.ndarray  # (K, n_inputs) normalised FLS inputs
+    x: np.ndarray  # (K, n_inputs) normalised FLS inputs, or (n_candidates, K, n_inputs) per candidate
     w: np.ndarray  # (K, p, n) multipliers W of eq. (1)
     v: np.ndarray | None  # (K, p, n, p) gradient multipliers, None without christoffel terms
     tau: np.ndarray  # (K, p) measured torque
@@ -75,7 +115,12 @@ class Workspace:
         """The samples `rows` of this workspace."""
         pick = lambda a: None if a is None else a[rows]  # noqa: E731
         tau = self.tau[rows]
-        return Workspace(self.x[rows], self.w[rows], pick(self.v), tau, len(tau))
+        x = self.x[rows] if self.x.ndim == 2 else self.x[:, rows]
+        return Workspace(x, self.w[rows], pick(self.v), tau, len(tau))
+
+    def x_of(self, c: int) -> np.ndarray:
+        """(K, n_inputs) inputs of candidate c."""
+        return self.x if self.x.ndim == 2 else self.x[c]
 
     @classmethod
     def of(cls, layout: FuzzyGreyBoxLayout, data: JointData) -> "Workspace":
@@ -85,12 +130,13 @@ class Workspace:
         v = None
         if structure.velocity_terms == "christoffel":
             v = gradient_multipliers(structure, data.dq)
-        return cls(layout.normalise(data.q), multipliers(structure, data.q, data.dq, data.ddq), v, data.tau, data.n_samples)
+        return cls(layout.normalise(data.q, data.dq), multipliers(structure, data.q, data.dq, data.ddq), v, data.tau,
+                   data.n_samples)
 
 
-def _gradient_term(layout: FuzzyGreyBoxLayout, ws: Workspace, u: int, d_dx: np.ndarray) -> np.ndarray:
+def _gradient_term(layout: FuzzyGreyBoxLayout, ws: Workspace, u: int, c: int, d_dx: np.ndarray) -> np.ndarray:
     """sum_m dD/dq_m V[:, :, u, m] for d_dx (..., K, [cols,] n_inputs) -> (..., K, [cols,] p)."""
-    v_u = ws.v[:, :, u, :][:, :, list(layout.input_joints)] * layout.dx_dq  # (K, p, n_inputs)
+    v_u = ws.v[:, :, u, :][:, :, layout.signals(c)] * layout.dx_dq(c)  # (K, p, n_inputs)
     if d_dx.ndim == 3:
         return np.einsum("nki,kpi->nkp", d_dx, v_u)
     return np.einsum("nkci,kpi->nkcp", d_dx, v_u)
@@ -107,16 +153,19 @@ def predict_population(layout: FuzzyGreyBoxLayout, constants: np.ndarray, fls: T
     if used.size == 0:
         return tau
     need_gradient = ws.v is not None
-    out = evaluate(fls[used], ws.x, gradient=need_gradient)
+    shared = evaluate(fls[used], ws.x, gradient=need_gradient) if ws.x.ndim == 2 else None
     for c, u in enumerate(layout.candidates):
         who = np.flatnonzero(on[:, c])
         if who.size == 0:
             continue
-        row = np.searchsorted(used, who * n_c + c)
+        if shared is not None:
+            out, row = shared, np.searchsorted(used, who * n_c + c)
+        else:
+            out, row = evaluate(fls[who * n_c + c], ws.x_of(c), gradient=need_gradient), np.arange(len(who))
         gain = layout.output_scale[c]
         tau[who] += (gain * out.f[row])[:, :, None] * ws.w[None, :, :, u]
         if need_gradient and layout.structure.unknowns[u].kind == "inertia":
-            tau[who] += _gradient_term(layout, ws, u, gain * out.df_dx[row])
+            tau[who] += _gradient_term(layout, ws, u, c, gain * out.df_dx[row])
     return tau
 
 
@@ -176,7 +225,7 @@ class LeastSquaresFit:
             if c is None:
                 continue
             who = np.flatnonzero(use[:, c])
-            cols, col_index = self._fls_columns(layout, premise[who * n_c + c], ws, u)
+            cols, col_index = self._fls_columns(layout, premise[who * n_c + c], ws, u, c)
             valid = col_index >= 0
             rank = np.cumsum(valid, axis=1) - 1
             local, r = np.nonzero(valid)
@@ -186,7 +235,7 @@ class LeastSquaresFit:
         return DesignMatrices(a.reshape(n_ind, k * p, -1), owner, index, n_built, n_columns, use)
 
     @staticmethod
-    def _fls_columns(layout: FuzzyGreyBoxLayout, fls: TSKPopulation, ws: Workspace, u: int):
+    def _fls_columns(layout: FuzzyGreyBoxLayout, fls: TSKPopulation, ws: Workspace, u: int, c: int):
         """Columns (n_fls, K, p, R) of the FLSs standing for unknown u, one per (active rule, relevant
         input or bias), packed, and their consequent index (n_fls, R) (-2 for padding).
         tau_u = sum_r c_r (phi_r W_u + grad phi_r . V_u), phi_r = wbar_l x_j (x_0 = 1)."""
@@ -201,13 +250,14 @@ class LeastSquaresFit:
         in_use = np.take_along_axis(valid, position, axis=1)
         rule, inp = position // (n_in + 1), position % (n_in + 1)
         gradient = ws.v is not None and layout.structure.unknowns[u].kind == "inertia"
-        strengths = normalised_strengths(fls, ws.x, gradient=gradient)
+        x = ws.x_of(c)
+        strengths = normalised_strengths(fls, x, gradient=gradient)
         wbar = np.take_along_axis(strengths.wbar, rule[:, None, :], axis=2) * in_use[:, None, :]  # (n_fls, K, R)
-        x_ext = np.concatenate([np.ones((k, 1)), ws.x], axis=1)  # irrelevant inputs are never in use
+        x_ext = np.concatenate([np.ones((k, 1)), x], axis=1)  # irrelevant inputs are never in use
         x_j = np.moveaxis(np.take(x_ext, inp, axis=1), 1, 0)  # (n_fls, K, R)
         cols = (wbar * x_j)[:, :, None, :] * ws.w[None, :, :, u, None]
         if gradient:
-            v_u = ws.v[:, :, u, :][:, :, list(layout.input_joints)] * layout.dx_dq  # dD/dx -> tau, (K, p, n)
+            v_u = ws.v[:, :, u, :][:, :, layout.signals(c)] * layout.dx_dq(c)  # dD/dx -> tau, (K, p, n)
             dwbar = np.take_along_axis(strengths.dwbar_dx, rule[:, None, :, None], axis=2)  # (n_fls, K, R, n)
             along_v = dwbar[:, :, None, :, 0] * v_u[None, :, :, None, 0]
             for m in range(1, n_in):
@@ -400,14 +450,15 @@ class FuzzyGreyBoxModel:
             tau[rows] = predict_population(self.layout, self.constants[None], self.fls, self.fls_on[None], ws)[0]
         return tau
 
-    def function_values(self, q: np.ndarray) -> dict[str, np.ndarray]:
-        """D_u(q) (K,) of every unknown."""
-        x = self.layout.normalise(np.atleast_2d(q))
-        f = evaluate(self.fls, x, gradient=False).f
-        values = {name: np.full(len(x), c) for name, c in zip(self.layout.structure.names, self.constants)}
+    def function_values(self, q: np.ndarray, dq: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """D_u(q[, dq]) (K,) of every unknown (dq needed where an FLS has velocity inputs)."""
+        q = np.atleast_2d(q)
+        x = self.layout.normalise(q, None if dq is None else np.atleast_2d(dq))
+        values = {name: np.full(len(q), c) for name, c in zip(self.layout.structure.names, self.constants)}
         for c, (u, name) in enumerate(zip(self.layout.candidates, self.layout.candidate_names)):
             if self.fls_on[c]:
-                values[name] = values[name] + self.layout.output_scale[c] * f[c]
+                f = evaluate(self.fls[[c]], x if x.ndim == 2 else x[c], gradient=False).f[0]
+                values[name] = values[name] + self.layout.output_scale[c] * f
         return values
 
     @property

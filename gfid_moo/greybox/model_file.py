@@ -48,13 +48,13 @@ def constant_model(structure: GreyBoxStructure, constants, q_lower, q_upper) -> 
 
 def model_to_dict(model: FuzzyGreyBoxModel, meta: dict | None = None) -> dict:
     layout, tsk, fls = model.layout, model.layout.tsk, model.fls
-    inputs = [f"q{j + 1}" for j in layout.input_joints]
     functions = {}
     candidate_of = {u: c for c, u in enumerate(layout.candidates)}
     for u, name in enumerate(layout.structure.names):
         entry = {"constant": float(model.constants[u]), "fls": None}
         c = candidate_of.get(u)
         if c is not None and model.fls_on[c]:
+            inputs = layout.input_names(c)
             relevant = fls.input_relevant[c]
             mfs = [
                 {"input": inputs[i], "mf": j + 1, "centre": float(fls.centres[c, i, j]),
@@ -82,11 +82,21 @@ def model_to_dict(model: FuzzyGreyBoxModel, meta: dict | None = None) -> dict:
                       "velocity_terms": layout.structure.velocity_terms, "unknowns": layout.structure.names,
                       **_rigid_body_entry(layout.structure)},
         "fls_candidates": layout.candidate_names,
-        "inputs": {"joints": inputs, "q_lower": layout.q_lower.tolist(), "q_upper": layout.q_upper.tolist(),
-                   "mfs_per_input": list(tsk.n_mfs)},
+        "inputs": _inputs_entry(layout),
         "functions": functions,
         "meta": meta or {},
     }
+
+
+def _inputs_entry(layout: FuzzyGreyBoxLayout) -> dict:
+    """The FLS inputs (shared, or per candidate), their ranges and MF counts."""
+    entry = {"joints": layout.input_names(0), "q_lower": layout.q_lower.tolist(), "q_upper": layout.q_upper.tolist(),
+             "mfs_per_input": list(layout.tsk.n_mfs)}
+    if layout.candidate_inputs is not None:
+        entry["per_candidate"] = {name: layout.input_names(c) for c, name in enumerate(layout.candidate_names)}
+    if layout.dq_lower is not None:
+        entry.update(dq_lower=layout.dq_lower.tolist(), dq_upper=layout.dq_upper.tolist())
+    return entry
 
 
 def _rigid_body_entry(structure: GreyBoxStructure) -> dict:
@@ -147,10 +157,16 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
                                                 _rigid_body_of(st, source), st.get("fls_only", ()))
         inputs = _require(spec, "inputs", source)
         joint_names = _list(inputs, "joints", source, "inputs.joints")
-        allowed = [f"q{j + 1}" for j in range(structure.n_joints)]
-        if not all(isinstance(n, str) and n in allowed for n in joint_names) or len(set(joint_names)) < len(joint_names):
-            raise ModelFileError(f"{source}: key 'inputs.joints': {joint_names!r} must be distinct names of {allowed}")
-        input_joints = tuple(int(name[1:]) - 1 for name in joint_names)
+        p = structure.n_joints
+        allowed = [f"q{j + 1}" for j in range(p)] + [f"dq{j + 1}" for j in range(p)]
+
+        def signals(names, where):
+            if not all(isinstance(n, str) and n in allowed for n in names) or len(set(names)) < len(names):
+                raise ModelFileError(f"{source}: key {where!r}: {names!r} must be distinct names of {allowed}")
+            return tuple(allowed.index(n) for n in names)
+
+        shared = signals(joint_names, "inputs.joints")
+        input_joints = tuple(j % p for j in shared)
         q_lower = np.array(_list(inputs, "q_lower", source, "inputs.q_lower"), dtype=float)
         q_upper = np.array(_list(inputs, "q_upper", source, "inputs.q_upper"), dtype=float)
         n_mfs = tuple(int(k) for k in _list(inputs, "mfs_per_input", source, "inputs.mfs_per_input"))
@@ -162,6 +178,17 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
         if not all(isinstance(n, str) for n in names) or len(set(names)) < len(names):
             raise ModelFileError(f"{source}: key 'fls_candidates': {names!r} must be distinct unknown names")
         candidates = tuple(structure.index(n) for n in names)
+        per_candidate = inputs.get("per_candidate")
+        candidate_inputs = (shared,) * len(names) if any(j >= p for j in shared) else None
+        if per_candidate is not None:
+            if not isinstance(per_candidate, dict) or sorted(per_candidate) != sorted(names):
+                raise ModelFileError(f"{source}: key 'inputs.per_candidate' must give the inputs of {names}")
+            candidate_inputs = tuple(signals(per_candidate[n], f"inputs.per_candidate.{n}") for n in names)
+        dq_bounds = [np.array(inputs[k], dtype=float) if k in inputs else None for k in ("dq_lower", "dq_upper")]
+        if dq_bounds[0] is not None and not (dq_bounds[0].shape == dq_bounds[1].shape == (p,)
+                                             and (dq_bounds[1] > dq_bounds[0]).all()):
+            raise ModelFileError(f"{source}: keys 'inputs.dq_lower', 'inputs.dq_upper' must give {p} ranges, upper > lower")
+        layout_names = [per_candidate[n] if per_candidate else joint_names for n in names]
         functions = _require(spec, "functions", source)
         if not isinstance(functions, dict) or not all(isinstance(f, dict) for f in functions.values()):
             raise ModelFileError(f"{source}: key 'functions' must map each unknown to {{constant, fls}}")
@@ -179,8 +206,8 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
         weights, consequents = np.zeros((n_c, m)), np.zeros((n_c, m, n + 1))
         scale, fls_on = np.ones(n_c), np.zeros(n_c, bool)
         constants = np.array([float(functions[name]["constant"]) for name in structure.names])
-        position = {name: i for i, name in enumerate(joint_names)}
         for c, u in enumerate(candidates):
+            position = {name: i for i, name in enumerate(layout_names[c])}
             fls = functions[structure.names[u]].get("fls")
             if fls is None:
                 continue
@@ -198,7 +225,8 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
                 for name, value in rule["then"].items():
                     if name != "bias":
                         consequents[c, flat, position[name] + 1] = float(value)
-        layout = FuzzyGreyBoxLayout(structure, candidates, input_joints, q_lower, q_upper, tsk, scale)
+        layout = FuzzyGreyBoxLayout(structure, candidates, input_joints, q_lower, q_upper, tsk, scale,
+                                    candidate_inputs, *dq_bounds)
         population = TSKPopulation(tsk, centres, spreads, mf_on, weights, consequents)
         return FuzzyGreyBoxModel(layout, constants, population, fls_on)
     except ModelFileError:

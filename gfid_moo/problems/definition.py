@@ -75,7 +75,9 @@ class ProblemDefinition:
                                           doc="fit-set equations (samples x joints) per fitted column")
     max_columns: int = setting("training.max_columns", 200, int, doc="most columns one model may fit")
     candidates: tuple[str, ...] | str = setting("fuzzy.candidates", "all", (list, str))
-    inputs: tuple[str, ...] | str = setting("fuzzy.inputs", "all", (list, str))
+    inputs: tuple[str, ...] | str = setting("fuzzy.inputs", "all", (list, str),
+                                            doc="'all' (q1..qp), names of q_j and dq_j (velocities: offsets D_i "
+                                                "only), or 'own': each offset D_i an FLS of q_i and dq_i")
     mfs_per_input: tuple[int, ...] | int = setting("fuzzy.mfs_per_input", 2, (int, list))
     spread: tuple[float, float] = setting("fuzzy.spread", (0.05, 1.0), list)
     consequent_range: float = setting("fuzzy.consequent_range", 0.5, float)
@@ -260,8 +262,23 @@ class ProblemDefinition:
         candidates = tuple(structure.index(n) for n in self._names(self.candidates, allowed, "fuzzy.candidates"))
         if not candidates:
             raise ProblemFileError(f"{self.source}: fuzzy.candidates is empty")
-        joint_names = [f"q{j + 1}" for j in range(data.n_joints)]
-        inputs = tuple(joint_names.index(n) for n in self._names(self.inputs, joint_names, "fuzzy.inputs"))
+        p = data.n_joints
+        candidate_inputs = None
+        if self.inputs == "own":
+            not_offsets = [structure.names[u] for u in candidates if structure.unknowns[u].kind != "gravity"]
+            if not_offsets:
+                raise ProblemFileError(f"{self.source}: fuzzy.inputs = 'own' gives each offset D_i the inputs q_i, "
+                                       f"dq_i; fuzzy.candidates {not_offsets} are not offsets")
+            inputs = (0, p)
+            candidate_inputs = tuple((structure.unknowns[u].joints[0], p + structure.unknowns[u].joints[0])
+                                     for u in candidates)
+        else:
+            joint_names = [f"q{j + 1}" for j in range(p)]
+            signal_names = joint_names + [f"dq{j + 1}" for j in range(p)]
+            chosen = joint_names if self.inputs == "all" else self._names(self.inputs, signal_names, "fuzzy.inputs")
+            inputs = tuple(signal_names.index(n) for n in chosen)
+            if any(j >= p for j in inputs):
+                candidate_inputs = (inputs,) * len(candidates)
         mfs = self.mfs_per_input
         mfs = tuple(mfs) if isinstance(mfs, tuple) else (mfs,) * len(inputs)
         if len(mfs) != len(inputs):
@@ -269,10 +286,16 @@ class ProblemDefinition:
         span = data.q.max(axis=0) - data.q.min(axis=0)
         span = np.where(span > 0, span, 1.0)
         q_lower, q_upper = data.q.min(axis=0) - 0.01 * span, data.q.max(axis=0) + 0.01 * span
+        dq_span = np.where(np.ptp(data.dq, axis=0) > 0, np.ptp(data.dq, axis=0), 1.0)
+        dq_lower, dq_upper = data.dq.min(axis=0) - 0.01 * dq_span, data.dq.max(axis=0) + 0.01 * dq_span
         tsk = TSKLayout(mfs, -np.ones(len(inputs)), np.ones(len(inputs)), spread_min_frac=self.spread[0],
                         spread_max_frac=self.spread[1])
-        return FuzzyGreyBoxLayout(structure, candidates, inputs, q_lower, q_upper, tsk,
-                                  self._output_scale(structure, training, constants, candidates, blocks))
+        try:
+            return FuzzyGreyBoxLayout(structure, candidates, tuple(j % p for j in inputs), q_lower, q_upper, tsk,
+                                      self._output_scale(structure, training, constants, candidates, blocks),
+                                      candidate_inputs, dq_lower, dq_upper)
+        except ValueError as err:
+            raise ProblemFileError(f"{self.source}: fuzzy.inputs: {err}") from err
 
     def _output_scale(self, structure, data, constants, candidates, blocks) -> np.ndarray:
         """Evolved consequents span consequent_range x max(|constant|, the value that explains its joint's RMS torque)."""
