@@ -4,7 +4,9 @@
 
 The family is fixed before any robot is drawn: 10 SCARAs (`random_scara:SEED`, every length, mass,
 com, inertia, armature and friction within +-30 % of the paper's robot) identified with
-problems/scara.toml, 5 vertical 2-link arms (`random_vertical_arm:SEED`) with problems/vertical_arm.toml,
+problems/scara.toml (data only) and again with problems/scara_backbone.toml (the nominal SCARA's
+rigid-body backbone), 5 vertical 2-link arms (`random_vertical_arm:SEED`) with problems/vertical_arm.toml
+(the nominal arm's backbone),
 example-robot-data's double pendulum, UR5 and Panda (7 joints, fingers locked) with their problem files,
 and the paper's SCARA with problems/scara.toml and the paper-faithful problems/scara_paper.toml. Every
 robot gets its own excitation seed; its test path is another random path (noise-free, true torques)
@@ -34,7 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # Seeds never used while the problem files were written (development used SCARAs 1-5, 101-110 and arm 201).
 SCARA_SEEDS = range(1001, 1011)
 ARM_SEEDS = range(2001, 2006)
-TARGETS = {"scara": 0.5, "vertical_arm": 1.0, "double_pendulum": 1.0}  # max test error per joint [%]
+TARGETS = {"scara": 0.5, "scara_backbone": 0.5, "vertical_arm": 1.0, "double_pendulum": 1.0}  # max per joint [%]
 
 
 def cases() -> dict[str, dict]:
@@ -44,6 +46,9 @@ def cases() -> dict[str, dict]:
     for s in SCARA_SEEDS:
         family[f"random_scara_{s}"] = {"problem": "scara.toml", "robot": f"random_scara:{s}", "seed": s,
                                        "family": "scara"}
+    for s in SCARA_SEEDS:
+        family[f"random_scara_{s}_backbone"] = {"problem": "scara_backbone.toml", "robot": f"random_scara:{s}",
+                                                "seed": s, "family": "scara_backbone"}
     for s in ARM_SEEDS:
         family[f"random_vertical_arm_{s}"] = {"problem": "vertical_arm.toml", "robot": f"random_vertical_arm:{s}",
                                               "seed": s, "family": "vertical_arm"}
