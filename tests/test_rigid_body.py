@@ -136,3 +136,14 @@ def test_baseline_command_reports_training_and_test_errors(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out)
     assert max(summary["test_rel_rms_percent"]) < 1e-6  # noise-free data of the same robot: exact
     assert (tmp_path / "out" / "model.json").exists() and (tmp_path / "out" / "baseline.json").exists()
+
+
+def test_the_backbone_never_falls_back_to_the_default_robot(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text('[structure]\nname = "rigid_body"\n[reduction]\nenabled = false\n')
+    definition = ProblemDefinition.from_toml(path)
+    assert definition.robot == "scara" and definition.structure_robot is None
+    with pytest.raises(ProblemFileError, match="needs the robot"):
+        definition._structure(4)
+    path.write_text('[data]\nrobot = "vertical_arm"\n[structure]\nname = "rigid_body"\n')
+    assert ProblemDefinition.from_toml(path).structure_robot == "vertical_arm"

@@ -59,7 +59,7 @@ class ProblemDefinition:
                              doc="structure name or file; rigid_body: the backbone of structure.robot")
     structure_robot: str | None = setting("structure.robot", None, str,
                                           doc="robot name or URDF file of the rigid_body backbone; "
-                                              "default: data.robot")
+                                              "default: data.robot where the file names one")
     residuals: str | None = setting("structure.residuals", None, str, RESIDUALS,
                                     doc="rigid_body only: inertia = the D_ik(q) as FLS-only residual terms")
     friction: tuple[str, ...] | None = setting("structure.friction", None, list,
@@ -112,6 +112,8 @@ class ProblemDefinition:
         for name in ("data_file", "test_file"):
             if values.get(name) is not None:
                 values[name] = _relative(values[name], path)
+        if values.get("structure_robot") is None and "robot" in spec.get("data", {}):
+            values["structure_robot"] = values["robot"]  # the file's robot, never the default one
         robot = values.get("structure_robot")
         if robot is not None and Path(robot).suffix.lower() == ".urdf":
             values["structure_robot"] = _relative(robot, path)
@@ -241,9 +243,8 @@ class ProblemDefinition:
         name = self.structure
         if name.endswith(".toml") and not Path(name).is_absolute() and self.source != "<defaults>":
             name = str(Path(self.source).parent / name)
-        robot = self.structure_robot if self.structure_robot is not None else self.robot
         try:
-            return load_structure(name, n_joints, robot, self.friction, self.residuals)
+            return load_structure(name, n_joints, self.structure_robot, self.friction, self.residuals)
         except StructureError as err:
             raise ProblemFileError(f"{self.source}: [structure]: {err}") from err
 
