@@ -16,6 +16,9 @@ class JointData:
 
     t_s [s] (K,), q [rad | m] (K, p), dq, ddq, tau [N m | N] (K, p).
     `source` names where the data came from, for error messages.
+    `segment` (K,) ints, or None for one experiment: the experiment (file, or stretch of a file
+    between gaps) each sample belongs to; t increases within one, and no filter or derivative
+    ever runs across two (gfid_moo.data.preparation).
     """
 
     t_s: np.ndarray
@@ -25,6 +28,7 @@ class JointData:
     tau: np.ndarray
     source: str = "<memory>"
     meta: dict = field(default_factory=dict, compare=False)
+    segment: np.ndarray | None = field(default=None, compare=False)
 
     def __post_init__(self):
         k = len(self.t_s)
@@ -43,6 +47,8 @@ class JointData:
             if bad.any():
                 row = int(np.argwhere(bad)[0][0])
                 raise DataError(f"{self.source}: {name} has a non-finite value (NaN or inf) at row {row}")
+        if self.segment is not None and np.shape(self.segment) != (k,):
+            raise DataError(f"{self.source}: segment must have shape ({k},), got {np.shape(self.segment)}")
 
     @property
     def n_samples(self) -> int:
@@ -56,10 +62,36 @@ class JointData:
     def dt_s(self) -> float:
         return float(self.t_s[1] - self.t_s[0]) if self.n_samples > 1 else float("nan")
 
+    @property
+    def n_segments(self) -> int:
+        return 1 if self.segment is None else len(np.unique(self.segment))
+
     def subset(self, rows) -> "JointData":
         """The samples at `rows` (indices, a boolean mask or a slice), in that order."""
         rows = rows if isinstance(rows, slice) else np.asarray(rows)
         return JointData(
             self.t_s[rows], self.q[rows], self.dq[rows], self.ddq[rows], self.tau[rows],
             source=f"{self.source}[subset]", meta=dict(self.meta),
+            segment=None if self.segment is None else self.segment[rows],
         )
+
+
+@dataclass(frozen=True)
+class RawLog:
+    """A log as a logger writes it: t_s [s] (K,), q, dq, tau (K, p), unfiltered, no accelerations;
+    t may be jittered and rows may repeat (gfid_moo.data.simulation.simulate_log)."""
+
+    t_s: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    tau: np.ndarray
+    source: str = "<memory>"
+    meta: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def n_samples(self) -> int:
+        return len(self.t_s)
+
+    @property
+    def n_joints(self) -> int:
+        return self.q.shape[1]

@@ -9,6 +9,12 @@ and q, dq, tau pass through the same low-pass (parallel filtering).
 `random_test_path` is the paper's "complex random path" for testing: another
 random path, noise-free, with exact accelerations and exact torques.
 
+`simulate_log` is the run of `simulate_pid` logged as a real logger writes it:
+unfiltered, without ddq, at jittered instants, with stale rows (a known answer
+for gfid_moo.data.preparation). The robot's Coulomb and Stribeck friction
+(Robot.coulomb, Robot.stribeck) acts at both midpoint stages; a friction slope
+that the step cannot follow is refused.
+
 Timing and integration, chosen by measuring the model-consistency error (the
 relative RMS of tau - rnea(q, dq, ddq) - f dq on filtered noise-free SCARA
 data, 20,000 samples; benchmarks/bench_simulation.py prints it per robot):
@@ -31,18 +37,20 @@ data, 20,000 samples; benchmarks/bench_simulation.py prints it per robot):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from gfid_moo.data.derivatives import DEFAULT_ORDER, DEFAULT_WINDOW, filter_and_differentiate
 from gfid_moo.data.excitation import FourierPath, excitation_path
-from gfid_moo.data.joint_data import DataError, JointData
+from gfid_moo.data.joint_data import DataError, JointData, RawLog
 from gfid_moo.robots.robot import Robot
 
 TRAINING_STREAM = 0  # SeedSequence keys: the training and test paths never coincide
 TEST_STREAM = 1
 NOISE_STREAM = 2
+LOG_STREAM = 3  # jitter of the sample instants and stale rows (simulate_log)
 DEFAULT_BANDWIDTH_RAD_S = 40.0
 WARMUP_S = 1.0
 PROGRESS_STEPS = 100
@@ -157,12 +165,13 @@ def _check_samples(n_samples, minimum: int) -> int:
 
 
 def _run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarray, h_s: float,
-             ratio: int, n_warmup: int, progress) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+             ratio: int, n_warmup: int, progress, held=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Closed loop at the control rate; returns true q, dq and the logged torque at every ratio-th step.
 
     ref_q, ref_dq (n_steps, p) are the desired path minus the measurement noise, so the
     error e = ref_q - q is the one the controller sees. One explicit-midpoint step per
-    control period with the torque held (zero-order hold).
+    control period with the torque held (zero-order hold); the robot's nonlinear friction
+    acts at both stages. `held` (n_steps, p), if given, receives the held torque u of every step.
     """
     model = robot.model
     data = model.createData()
@@ -177,6 +186,8 @@ def _run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarra
     half = np.full(p, 0.5 * h_s)
     step = np.full(p, h_s)
     friction_half = robot.friction * half
+    nonlinear = robot.has_nonlinear_friction
+    friction_of = robot.nonlinear_friction
 
     state = np.zeros(3 * p)
     q, dq, q_sum = state[:p], state[p:2 * p], state[2 * p:]
@@ -196,13 +207,20 @@ def _run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarra
         for row, c in zip(block, c_all[start:stop]):
             row[:] = state
             net = c - dot(k_net, state)  # motor torque minus friction, held over the period
-            ddq1 = aba(model, data, q, dq, net)
-            dq_mid = dq + half * ddq1
-            ddq2 = aba(model, data, q + half * dq, dq_mid, net - friction_half * ddq1)
+            if nonlinear:
+                ddq1 = aba(model, data, q, dq, net - friction_of(dq))
+                dq_mid = dq + half * ddq1
+                ddq2 = aba(model, data, q + half * dq, dq_mid, net - friction_half * ddq1 - friction_of(dq_mid))
+            else:
+                ddq1 = aba(model, data, q, dq, net)
+                dq_mid = dq + half * ddq1
+                ddq2 = aba(model, data, q + half * dq, dq_mid, net - friction_half * ddq1)
             q_sum += q
             q += step * dq_mid
             dq += step * ddq2
         u = c_all[start:stop] - block @ k_state.T
+        if held is not None:
+            held[start:stop] = u
         first = max(start, n_warmup)
         rows = np.arange(first + (-(first - n_warmup)) % ratio, stop, ratio)
         if len(rows):
@@ -218,20 +236,24 @@ def _run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarra
     return q_log, dq_log, tau_log
 
 
-def simulate_pid(
-    robot: Robot, n_samples: int = 55_000, seed: int = 0, dt_s: float = 0.005,
-    control_rate_hz: float = 1000.0, noise: NoiseModel = NoiseModel(), filter_window: int = DEFAULT_WINDOW,
-    filter_order: int = DEFAULT_ORDER, progress=None, *, bandwidth_rad_s: float = DEFAULT_BANDWIDTH_RAD_S,
-    path: FourierPath | None = None,
-) -> JointData:
-    """PID-controlled run along a random exciting path (section 4), logged every dt_s.
+class _Run(NamedTuple):
+    """What simulate_pid and simulate_log share: the closed-loop run's settings, references and noise."""
 
-    The path (unless given) is `excitation_path(robot, n_samples * dt_s, rng)` with rng
-    derived from `seed`; the noise has its own generator derived from `seed`. `progress`,
-    if given, is called with the completed fraction in (0, 1]. Returns filtered q, dq, tau
-    and ddq (Savitzky-Golay derivative of dq); meta records robot, seed, noise, filter,
-    controller and the RMS tracking error [rad | m].
-    """
+    path: FourierPath
+    gains: PIDGains
+    ratio: int
+    h_s: float
+    n_warmup: int
+    n_steps: int
+    q_des: np.ndarray
+    dq_des: np.ndarray
+    q_noise: np.ndarray
+    dq_noise: np.ndarray
+    tau_noise: np.ndarray
+    stds: tuple
+
+
+def _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, bandwidth_rad_s, path) -> _Run:
     _check_robot(robot)
     n_samples = _check_samples(n_samples, 3)
     ratio = _control_ratio(dt_s, control_rate_hz)
@@ -259,20 +281,32 @@ def simulate_pid(
     tau_noise = rng.standard_normal((n_samples, p)) * tau_std
 
     gains = pid_gains(robot, q_des[n_warmup::max(1, n_steps // 200)], bandwidth_rad_s)
-    q_true, dq_true, tau = _run_pid(robot, gains, q_des - q_noise, dq_des - dq_noise, h_s, ratio, n_warmup,
-                                    progress)
-    logged = slice(n_warmup, None, ratio)
-    q_meas = q_true + q_noise[logged]
-    dq_meas = dq_true + dq_noise[logged]
-    tau_meas = tau + tau_noise
-    t_s = np.arange(n_samples) * dt_s
-    filtered = filter_and_differentiate(t_s, q_meas, dq_meas, tau_meas, filter_window, filter_order)
-    tracking = q_true - q_des[logged]
+    if robot.has_nonlinear_friction:
+        _check_friction_step(robot, gains, bandwidth_rad_s, h_s)
+    return _Run(path, gains, ratio, h_s, n_warmup, n_steps, q_des, dq_des, q_noise, dq_noise, tau_noise,
+                (q_std, dq_std, tau_std))
+
+
+def _check_friction_step(robot: Robot, gains: PIDGains, bandwidth_rad_s: float, h_s: float) -> None:
+    """Refuses a Coulomb/Stribeck slope the explicit midpoint step cannot follow: h slope / m <= 1
+    (m the mean joint inertia of the gains, kd = 3 m w)."""
+    inertia = gains.kd / (3 * bandwidth_rad_s)
+    ratio = h_s * robot.friction_slope() / inertia
+    if np.any(ratio > 1):
+        j = int(np.argmax(ratio))
+        needed = h_s * (robot.coulomb[j] + robot.stribeck[j]) / inertia[j]
+        raise ValueError(
+            f"robot {robot.name!r} joint {j + 1}: Coulomb + Stribeck friction {robot.coulomb[j] + robot.stribeck[j]:.4g} "
+            f"over friction_eps {robot.friction_eps[j]:.4g} is too steep for the {1 / h_s:g} Hz integrator "
+            f"(mean inertia {inertia[j]:.4g}): give friction_eps >= {needed:.4g}")
+
+
+def _meta(robot: Robot, seed, run: _Run, control_rate_hz, bandwidth_rad_s, tracking) -> dict:
+    q_std, dq_std, tau_std = run.stds
+    gains, path = run.gains, run.path
     meta = {
         "robot": robot.name, "seed": int(seed),
         "noise": {"position_std": q_std.tolist(), "velocity_std": dq_std.tolist(), "torque_std": tau_std.tolist()},
-        "filter": {"kind": "savgol", "window": int(filter_window), "order": int(filter_order),
-                   "acceleration_from": "velocity"},
         "controller": {"kind": "pid", "rate_hz": float(control_rate_hz), "bandwidth_rad_s": float(bandwidth_rad_s),
                        "kp": gains.kp.tolist(), "kd": gains.kd.tolist(), "ki": gains.ki.tolist(),
                        "integrator": "midpoint", "torque_log": "period mean"},
@@ -280,11 +314,119 @@ def simulate_pid(
         "tracking_rms": np.sqrt(np.mean(tracking**2, axis=0)).tolist(),
         "tracking_max": np.abs(tracking).max(axis=0).tolist(),
     }
+    if robot.has_nonlinear_friction:
+        meta["friction"] = {name: getattr(robot, name).tolist()
+                            for name in ("friction", "coulomb", "stribeck", "stribeck_velocity", "friction_eps")}
+    return meta
+
+
+def simulate_pid(
+    robot: Robot, n_samples: int = 55_000, seed: int = 0, dt_s: float = 0.005,
+    control_rate_hz: float = 1000.0, noise: NoiseModel = NoiseModel(), filter_window: int = DEFAULT_WINDOW,
+    filter_order: int = DEFAULT_ORDER, progress=None, *, bandwidth_rad_s: float = DEFAULT_BANDWIDTH_RAD_S,
+    path: FourierPath | None = None,
+) -> JointData:
+    """PID-controlled run along a random exciting path (section 4), logged every dt_s.
+
+    The path (unless given) is `excitation_path(robot, n_samples * dt_s, rng)` with rng
+    derived from `seed`; the noise has its own generator derived from `seed`. `progress`,
+    if given, is called with the completed fraction in (0, 1]. Returns filtered q, dq, tau
+    and ddq (Savitzky-Golay derivative of dq); meta records robot, seed, noise, filter,
+    controller and the RMS tracking error [rad | m].
+    """
+    run = _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, bandwidth_rad_s, path)
+    q_true, dq_true, tau = _run_pid(robot, run.gains, run.q_des - run.q_noise, run.dq_des - run.dq_noise, run.h_s,
+                                    run.ratio, run.n_warmup, progress)
+    logged = slice(run.n_warmup, None, run.ratio)
+    q_meas = q_true + run.q_noise[logged]
+    dq_meas = dq_true + run.dq_noise[logged]
+    tau_meas = tau + run.tau_noise
+    t_s = np.arange(n_samples) * dt_s
+    filtered = filter_and_differentiate(t_s, q_meas, dq_meas, tau_meas, filter_window, filter_order)
+    meta = _meta(robot, seed, run, control_rate_hz, bandwidth_rad_s, q_true - run.q_des[logged])
+    meta["filter"] = {"kind": "savgol", "window": int(filter_window), "order": int(filter_order),
+                      "acceleration_from": "velocity"}
     try:
         return JointData(t_s, filtered["q"], filtered["dq"], filtered["ddq"], filtered["tau"],
                          source=f"simulate_pid({robot.name}, seed={seed})", meta=meta)
     except DataError as err:
         raise DataError(f"simulation of {robot.name!r} diverged (unstable controller?): {err}") from err
+
+
+def simulate_log(
+    robot: Robot, n_samples: int = 55_000, seed: int = 0, dt_s: float = 0.005,
+    control_rate_hz: float = 1000.0, noise: NoiseModel = NoiseModel(), jitter_s: float = 0.0,
+    stale_fraction: float = 0.0, progress=None, *, bandwidth_rad_s: float = DEFAULT_BANDWIDTH_RAD_S,
+    path: FourierPath | None = None,
+) -> RawLog:
+    """The run of simulate_pid logged as a real logger writes it: noisy q, dq, tau, unfiltered, no ddq.
+
+    Sample k is taken at t_k = k dt_s + U(-jitter_s / 2, jitter_s / 2) (jitter_s < dt_s keeps t
+    increasing): the state by a partial midpoint step of the closed loop from the control instant
+    before t_k, the torque as the mean applied torque over [t_k - h/2, t_k + h/2] (h the control
+    period; what simulate_pid logs), the position and velocity noise of that control step. Then
+    round(stale_fraction K) rows drawn at random are written twice, exactly (stale rows). Jitter and
+    stale rows come from their own generator (LOG_STREAM of `seed`). With jitter_s = stale_fraction = 0
+    the rows are simulate_pid's measurements before its filter.
+    """
+    if not (np.isfinite(jitter_s) and 0 <= jitter_s < dt_s):
+        raise ValueError(f"jitter_s must be in [0, dt_s = {dt_s}) s so that t increases, got {jitter_s!r}")
+    if not (np.isfinite(stale_fraction) and 0 <= stale_fraction < 1):
+        raise ValueError(f"stale_fraction must be in [0, 1), got {stale_fraction!r}")
+    run = _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, bandwidth_rad_s, path)
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), LOG_STREAM]))
+    offsets = (rng.random(n_samples) - 0.5) * jitter_s
+    ref_q, ref_dq = run.q_des - run.q_noise, run.dq_des - run.dq_noise
+    if jitter_s == 0:
+        q_true, dq_true, tau = _run_pid(robot, run.gains, ref_q, ref_dq, run.h_s, run.ratio, run.n_warmup, progress)
+        step = np.arange(n_samples) * run.ratio + run.n_warmup
+        t_s = np.arange(n_samples) * dt_s
+    else:
+        held = np.empty_like(ref_q)
+        q_all, dq_all, _ = _run_pid(robot, run.gains, ref_q, ref_dq, run.h_s, 1, 0, progress, held=held)
+        t_s = np.arange(n_samples) * dt_s + offsets
+        q_true, dq_true, tau, step = _sample_between_steps(robot, q_all, dq_all, held, t_s, run.h_s, run.n_warmup)
+    q_meas = q_true + run.q_noise[step]
+    dq_meas = dq_true + run.dq_noise[step]
+    tau_meas = tau + run.tau_noise
+    n_stale = int(round(stale_fraction * n_samples))
+    repeats = np.ones(n_samples, dtype=int)
+    repeats[rng.choice(n_samples, n_stale, replace=False)] += 1
+    rows = np.repeat(np.arange(n_samples), repeats)
+    meta = _meta(robot, seed, run, control_rate_hz, bandwidth_rad_s, q_true - run.q_des[step])
+    meta["log"] = {"dt_s": float(dt_s), "jitter_s": float(jitter_s), "stale_rows": n_stale}
+    return RawLog(t_s[rows], q_meas[rows], dq_meas[rows], tau_meas[rows],
+                  source=f"simulate_log({robot.name}, seed={seed})", meta=meta)
+
+
+def _sample_between_steps(robot: Robot, q_all, dq_all, held, t_s, h_s: float, n_warmup: int):
+    """True q, dq at instants t_s between control steps (a partial midpoint step with the held torque,
+    the robot's friction included), the mean applied torque over [t - h/2, t + h/2] and the step index."""
+    model, data = robot.model, robot.model.createData()
+    position = t_s / h_s + n_warmup
+    step = np.minimum(np.floor(position).astype(int), len(q_all) - 1)
+    s_all = (position - step) * h_s
+    q_out, dq_out = np.empty((len(t_s), robot.n_joints)), np.empty((len(t_s), robot.n_joints))
+    friction = robot.friction
+
+    def net(u, dq):
+        torque = u - friction * dq
+        return torque - robot.nonlinear_friction(dq) if robot.has_nonlinear_friction else torque
+
+    for k, (n, s) in enumerate(zip(step, s_all)):
+        q, dq, u = q_all[n], dq_all[n], held[n]
+        ddq1 = pin.aba(model, data, q, dq, net(u, dq))
+        dq_mid = dq + 0.5 * s * ddq1
+        ddq2 = pin.aba(model, data, q + 0.5 * s * dq, dq_mid, net(u, dq_mid))
+        q_out[k] = q + s * dq_mid
+        dq_out[k] = dq + s * ddq2
+    # the window [t - h/2, t + h/2] covers the end of step `first` and the start of step first + 1
+    start = position - 0.5
+    first = np.floor(start).astype(int)
+    weight = (first + 1 - start)[:, None]
+    last = np.minimum(first + 1, len(held) - 1)
+    tau = weight * held[np.maximum(first, 0)] + (1 - weight) * held[last]
+    return q_out, dq_out, tau, step
 
 
 def _desired(path: FourierPath, t_ctrl: np.ndarray, n_warmup: int, n_steps: int, h_s: float):

@@ -1,4 +1,4 @@
-"""What a robot is: a Pinocchio model with viscous friction and the ranges a path may use.
+"""What a robot is: a Pinocchio model with friction and the ranges a path may use.
 
 The `Robot` is an immutable description (Pinocchio's Model/Data split): it holds
 no work buffers; every method that computes creates its own `pin.Data`.
@@ -12,6 +12,8 @@ import pinocchio as pin
 
 
 PARITIES = ("all", "even", "odd")
+DEFAULT_FRICTION_EPS = 0.02  # [rad/s | m/s]: tanh(dq / eps) reaches 0.96 of sign(dq) at 2 eps
+DEFAULT_STRIBECK_VELOCITY = 0.1  # [rad/s | m/s]
 
 
 class RobotError(ValueError):
@@ -49,8 +51,14 @@ class Robot:
               path may use (gfid_moo.data.excitation). Joint groups whose
               dynamics do not couple can be given disjoint sets (even vs odd) so
               that their cross terms are orthogonal over the record; None = all.
+    coulomb   (p,) Coulomb friction tau_c [N m | N], smoothed: tau_c tanh(dq / friction_eps)
+    stribeck  (p,) Stribeck bump tau_s - tau_c [N m | N]:
+              (tau_s - tau_c) exp(-(dq / stribeck_velocity)^2) tanh(dq / friction_eps)
+    stribeck_velocity, friction_eps  (p,) v_s and eps [rad/s | m/s], > 0
 
-    The torque of eq. (1) is tau = rnea(q, dq, ddq) + friction * dq.
+    The torque of eq. (1) is tau = rnea(q, dq, ddq) + friction * dq (+ the nonlinear friction
+    when coulomb or stribeck is non-zero; both are zero by default, and `friction` stays the
+    viscous part alone).
     """
 
     name: str
@@ -60,6 +68,10 @@ class Robot:
     q_upper: np.ndarray
     dq_max: np.ndarray
     path_parity: tuple[str, ...] | None = None
+    coulomb: np.ndarray | float = 0.0
+    stribeck: np.ndarray | float = 0.0
+    stribeck_velocity: np.ndarray | float = DEFAULT_STRIBECK_VELOCITY
+    friction_eps: np.ndarray | float = DEFAULT_FRICTION_EPS
 
     def __post_init__(self):
         model = self.model
@@ -78,6 +90,12 @@ class Robot:
             object.__setattr__(self, name, _vector(name, getattr(self, name), p, self.name))
         if np.any(self.friction < 0):
             raise RobotError(f"robot {self.name!r}: friction must be >= 0, got {self.friction}")
+        for name, positive in (("coulomb", False), ("stribeck", False), ("stribeck_velocity", True),
+                               ("friction_eps", True)):
+            value = _vector(name, getattr(self, name), p, self.name)
+            if np.any(value <= 0 if positive else value < 0):
+                raise RobotError(f"robot {self.name!r}: {name} must be {'> 0' if positive else '>= 0'}, got {value}")
+            object.__setattr__(self, name, value)
         if np.any(self.q_upper <= self.q_lower):
             raise RobotError(f"robot {self.name!r}: need q_lower < q_upper, got {self.q_lower} and {self.q_upper}")
         if np.any(self.dq_max <= 0):
@@ -109,6 +127,21 @@ class Robot:
         """(p,) True where the joint is prismatic (units m, N) rather than revolute (rad, N m)."""
         return prismatic_joints(self.model)
 
+    @property
+    def has_nonlinear_friction(self) -> bool:
+        return bool(np.any(self.coulomb) or np.any(self.stribeck))
+
+    def nonlinear_friction(self, dq) -> np.ndarray:
+        """Coulomb + Stribeck torque of velocities dq (..., p) [N m | N]:
+        (tau_c + (tau_s - tau_c) exp(-(dq / v_s)^2)) tanh(dq / eps)."""
+        dq = np.asarray(dq, dtype=float)
+        return (self.coulomb + self.stribeck * np.exp(-(dq / self.stribeck_velocity) ** 2)) \
+            * np.tanh(dq / self.friction_eps)
+
+    def friction_slope(self) -> np.ndarray:
+        """(p,) the steepest slope of the nonlinear friction, at dq = 0: (tau_c + (tau_s - tau_c)) / eps."""
+        return (self.coulomb + self.stribeck) / self.friction_eps
+
     def _states(self, q, dq, ddq=None):
         arrays = [np.asarray(a, dtype=float) for a in (q, dq) + (() if ddq is None else (ddq,))]
         p = self.n_joints
@@ -120,13 +153,14 @@ class Robot:
         return arrays
 
     def true_torque(self, q, dq, ddq) -> np.ndarray:
-        """(K, p) torques of eq. (1): rnea (armature included) + friction * dq [N m | N]."""
+        """(K, p) torques of eq. (1): rnea (armature included) + friction * dq [+ nonlinear friction] [N m | N]."""
         q, dq, ddq = self._states(np.atleast_2d(q), np.atleast_2d(dq), np.atleast_2d(ddq))
         data = self.model.createData()
         tau = np.empty_like(q)
         for k in range(len(q)):
             tau[k] = pin.rnea(self.model, data, q[k], dq[k], ddq[k])
-        return tau + self.friction * dq
+        tau = tau + self.friction * dq
+        return tau + self.nonlinear_friction(dq) if self.has_nonlinear_friction else tau
 
     def mass_matrix(self, q) -> np.ndarray:
         """(p, p) joint-space inertia H(q) of eq. (2), armature on the diagonal (crba)."""
@@ -138,6 +172,8 @@ class Robot:
         q, dq, tau = self._states(np.atleast_2d(q), np.atleast_2d(dq), np.atleast_2d(tau))
         data = self.model.createData()
         net = tau - self.friction * dq
+        if self.has_nonlinear_friction:
+            net = net - self.nonlinear_friction(dq)
         return np.array([pin.aba(self.model, data, q[k], dq[k], net[k]) for k in range(len(q))])
 
     def __repr__(self) -> str:
