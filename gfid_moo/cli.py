@@ -11,9 +11,11 @@ from pathlib import Path
 import numpy as np
 
 from gfid_moo.data.joint_data import DataError
+from gfid_moo.data.preparation import RESAMPLE_METHODS, LogOptions
 from gfid_moo.greybox.structure import DEFAULT_STRUCTURE, StructureError
 from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL
 from gfid_moo.paper import PAPER_TABLE_1
+from gfid_moo.robots.robot import DEFAULT_FRICTION_EPS, DEFAULT_STRIBECK_VELOCITY
 
 class Progress:
     """A one-line progress display on stderr (silent when stderr is not a terminal, unless forced)."""
@@ -50,25 +52,60 @@ def _friction_terms(text: str | None) -> tuple[str, ...] | None:
     return terms
 
 
+def _per_joint(text: str | None, option: str):
+    """--coulomb 0.5 or --coulomb 0.5,0.3,1,0.1 as a float or a list (None: not given)."""
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ValueError(f"{option} must be a number or comma-separated numbers (one per joint), got {text!r}") from None
+    return values[0] if len(values) == 1 else values
+
+
+def _with_friction(robot, args):
+    """The robot with the nonlinear friction of --coulomb, --stribeck, --stribeck-velocity, --friction-eps."""
+    changes = {name: value for name, option in (("coulomb", "--coulomb"), ("stribeck", "--stribeck"),
+                                                 ("stribeck_velocity", "--stribeck-velocity"),
+                                                 ("friction_eps", "--friction-eps"))
+               if (value := _per_joint(getattr(args, name), option)) is not None}
+    return dataclasses.replace(robot, **changes) if changes else robot
+
+
 def cmd_simulate(args) -> int:
     from gfid_moo.data.files import write_joint_data
-    from gfid_moo.data.simulation import NoiseModel, random_test_path, simulate_pid
+    from gfid_moo.data.simulation import NoiseModel, random_test_path, simulate_log, simulate_pid
     from gfid_moo.atomic import check_output_file
     from gfid_moo.data.files import check_data_suffix
     from gfid_moo.robots import load_robot
 
     check_data_suffix(check_output_file(args.out))
-    robot = load_robot(args.robot)
+    robot = _with_friction(load_robot(args.robot), args)
+    raw = args.raw or args.jitter_ms != 0 or args.stale_fraction != 0
+    rate = {}
+    if args.log_rate_hz is not None:
+        if not (np.isfinite(args.log_rate_hz) and args.log_rate_hz > 0):
+            raise ValueError(f"--log-rate-hz must be > 0, got {args.log_rate_hz}")
+        rate = {"dt_s": 1.0 / args.log_rate_hz}
     start = time.perf_counter()
     if args.test_path:
-        data = random_test_path(robot, n_samples=args.samples, seed=args.seed)
+        if raw:
+            raise ValueError("--test-path is exact (noise-free, analytic ddq, true torques): --raw, --jitter-ms and "
+                             "--stale-fraction do not apply; simulate a raw test log with another --seed")
+        data = random_test_path(robot, n_samples=args.samples, seed=args.seed, **rate)
+    elif raw:
+        noise = NoiseModel() if not args.no_noise else NoiseModel.none()
+        data = simulate_log(robot, n_samples=args.samples, seed=args.seed, noise=noise,
+                            jitter_s=args.jitter_ms / 1000, stale_fraction=args.stale_fraction,
+                            progress=Progress(f"simulate {robot.name}"), **rate)
     else:
         noise = NoiseModel() if not args.no_noise else NoiseModel.none()
         data = simulate_pid(robot, n_samples=args.samples, seed=args.seed, noise=noise,
-                            progress=Progress(f"simulate {robot.name}"))
+                            progress=Progress(f"simulate {robot.name}"), **rate)
     write_joint_data(data, args.out)
     seconds = time.perf_counter() - start
-    print(f"{args.out}: {data.n_samples} samples of {robot.name} ({data.n_joints} joints), {seconds:.1f} s")
+    kind = (f" (raw log: jitter {args.jitter_ms:g} ms, {data.meta['log']['stale_rows']} stale rows)" if raw else "")
+    print(f"{args.out}: {data.n_samples} samples of {robot.name} ({data.n_joints} joints){kind}, {seconds:.1f} s")
     return 0
 
 
@@ -86,21 +123,74 @@ def _json(value) -> str:
     return json.dumps(clean(value), allow_nan=False)
 
 
+def add_data_arguments(command, problem_file: bool = False) -> None:
+    """The data-preparation settings of a problem file's [data] table (gfid_moo.data.preparation) as options;
+    not given: the problem file's value (identify) or the setting's default."""
+    defaults = {f.name: f.default for f in dataclasses.fields(LogOptions)}
+
+    def default(name: str) -> str:
+        value = defaults[name]
+        shown = {None: "none", False: "off"}.get(value, value) if not isinstance(value, float) else f"{value:g}"
+        return f"default: the problem file's data.{name}, else {shown}" if problem_file else f"default: {shown}"
+
+    group = command.add_argument_group("data preparation (the [data] settings of a problem file)")
+    group.add_argument("--drop-stale", action=argparse.BooleanOptionalAction, default=None,
+                       help=f"drop rows repeating the previous row exactly ({default('drop_stale')})")
+    group.add_argument("--resample", choices=RESAMPLE_METHODS, default=None,
+                       help=f"interpolate onto t = k dt, split at gaps ({default('resample')})")
+    group.add_argument("--resample-s", type=float, default=None,
+                       help=f"grid step dt [s] (0: the median step; {default('resample_s')})")
+    group.add_argument("--max-gap-steps", type=float, default=None,
+                       help=f"a step longer than this many median steps is a gap ({default('max_gap_steps')})")
+    group.add_argument("--lowpass-hz", type=float, default=None,
+                       help=f"zero-phase Butterworth on q, dq, tau, ddq by central differences "
+                            f"(0: Savitzky-Golay; {default('lowpass_hz')})")
+    group.add_argument("--lowpass-order", type=int, default=None, help=f"Butterworth order ({default('lowpass_order')})")
+    group.add_argument("--period-s", type=float, default=None,
+                       help=f"decimate to this period after filtering [s] ({default('period_s')})")
+    group.add_argument("--test-window", type=float, nargs=2, default=None, metavar=("START", "STOP"),
+                       help=f"test part: START <= t < STOP [s] of each file, training the rest ({default('test_window')})")
+    group.add_argument("--test-fraction", type=float, nargs=2, default=None, metavar=("START", "STOP"),
+                       help=f"test part as fractions of each file's duration ({default('test_fraction')})")
+
+
+def data_arguments(args) -> dict:
+    """The data-preparation settings given on the command line (LogOptions field -> value)."""
+    given = {f.name: getattr(args, f.name, None) for f in dataclasses.fields(LogOptions)}
+    return {name: tuple(v) if isinstance(v, list) else v for name, v in given.items() if v is not None}
+
+
+def read_data_arguments(args):
+    """(data, test part or None) of args.data (one or more files), prepared as the command's options say."""
+    from gfid_moo.data.files import read_experiments
+
+    data, test = read_experiments(args.data, LogOptions(**data_arguments(args)))
+    print_data_notes(data, test)
+    return data, test
+
+
+def print_data_notes(data, test=None) -> None:
+    """What the preparation did (stale rows, resampling, gaps, filters), on stderr."""
+    for note in data.meta.get("notes", []):
+        print(note, file=sys.stderr)
+    if test is not None:
+        print(f"test part {test.meta.get('test', '')}: {test.n_samples} samples, kept apart", file=sys.stderr)
+
+
 def cmd_lsq(args) -> int:
     from gfid_moo.atomic import check_output_file
-    from gfid_moo.data.files import read_joint_data
     from gfid_moo.greybox.model_file import constant_model, save_model
     from gfid_moo.identification.least_squares import fit_constants
 
     if args.out:
         check_output_file(args.out)
-    data = read_joint_data(args.data)
+    data, _ = read_data_arguments(args)
     structure = _structure_for(args, data.n_joints)
     model = fit_constants(structure, data)
     table = model.table()
     if args.out:
         save_model(constant_model(structure, model.x_, data.q.min(axis=0), data.q.max(axis=0)), args.out,
-                   meta={"command": "lsq", "data": str(args.data), "n_samples": data.n_samples,
+                   meta={"command": "lsq", "data": ", ".join(args.data), "n_samples": data.n_samples,
                          "cond": model.cond_})
     if args.json:
         print(_json({
@@ -155,7 +245,7 @@ def cmd_baseline(args) -> int:
 
 
 def cmd_reduce(args) -> int:
-    from gfid_moo.data.files import read_joint_data, write_joint_data
+    from gfid_moo.data.files import write_joint_data
     from gfid_moo.greybox.regressor import regressor_blocks
     from gfid_moo.atomic import check_output_file
     from gfid_moo.data.files import check_data_suffix
@@ -164,7 +254,7 @@ def cmd_reduce(args) -> int:
 
     if args.out:
         check_data_suffix(check_output_file(args.out))
-    data = read_joint_data(args.data)
+    data, _ = read_data_arguments(args)
     structure = _structure_for(args, data.n_joints)
     check_enough_rows(structure, data)
     blocks = regressor_blocks(structure, data)
@@ -195,7 +285,7 @@ def peak_memory_mib() -> float:
 
 def cmd_identify(args) -> int:
     from gfid_moo.atomic import check_output_dir, write_text_atomic
-    from gfid_moo.data.files import read_joint_data, write_table
+    from gfid_moo.data.files import write_table
     from gfid_moo.greybox.model_file import save_model
     from gfid_moo.search.identify import identify, member_errors
     from gfid_moo.problems.definition import ProblemDefinition
@@ -204,6 +294,7 @@ def cmd_identify(args) -> int:
     definition = ProblemDefinition.from_toml(args.problem)
     if args.urdf is not None:
         definition = dataclasses.replace(definition, structure_robot=args.urdf)
+    definition = _with_data_arguments(definition, args)
     out = check_output_dir(args.out)
     for option, value, minimum in (("--evals", args.evals, 1), ("--pop-size", args.pop_size, 2)):
         if value < minimum:
@@ -211,9 +302,11 @@ def cmd_identify(args) -> int:
     if not (np.isfinite(args.tolerance) and args.tolerance >= 0):
         raise ValueError(f"--tolerance must be a finite number >= 0, got {args.tolerance}")
     checkpoint = _identify_checkpoint(args, definition, out)
-    data = read_joint_data(args.data) if args.data else None
-    test = read_joint_data(args.test, n_joints=data.n_joints if data else None) if args.test else None
+    data, test = definition.read_data(args.data, args.test) if args.data else (None, None)
+    if args.test and not args.data:
+        test = definition.read_test(args.test)
     built = definition.build(data, test)
+    print_data_notes(built.data, built.test if definition.log_options().has_test_part else None)
     problem = built.problem
     n_reduced = 0 if built.reduction is None else len(built.reduction.selected_)
     print(f"{built.data.n_samples} samples: training part {built.training.n_samples}, validation "
@@ -254,6 +347,22 @@ def cmd_identify(args) -> int:
     return 0
 
 
+def _with_data_arguments(definition, args):
+    """The problem definition with the command line's data files and data-preparation options in place of its own."""
+    changes = data_arguments(args)
+    if args.data:
+        changes.update(data_file=None, data_files=tuple(args.data))
+    if args.test and (definition.log_options().has_test_part or "test_window" in changes or "test_fraction" in changes):
+        raise ValueError("give --test or a test window (--test-window, --test-fraction, data.test_*), not both")
+    if "test_window" in changes or "test_fraction" in changes:
+        changes.update(test_file=None, test_window=changes.get("test_window"), test_fraction=changes.get("test_fraction"))
+    if not changes:
+        return definition
+    definition = dataclasses.replace(definition, **changes)
+    definition.validate()
+    return definition
+
+
 def _identify_checkpoint(args, definition, out: Path):
     """The checkpoint OUT/checkpoint of this run: the settings a resumed run must share (the problem
     file, every data file by content, algorithm, seed, budget, population size, library versions).
@@ -263,9 +372,13 @@ def _identify_checkpoint(args, definition, out: Path):
     import gfid_moo
     from gfid_moo.search.checkpoint import Checkpoint, file_digest
 
-    files = {"problem": args.problem, "data": args.data, "test": args.test,
+    files = {"problem": args.problem, "data": args.data[0] if args.data else None, "test": args.test,
              "problem data.file": definition.data_file, "problem data.test_file": definition.test_file}
+    files.update({f"data.files {i}": path for i, path in enumerate(definition.data_files or (), 1)
+                  if path not in files.values()})
     settings = {f"{name} sha256": file_digest(path) for name, path in files.items() if path and Path(path).is_file()}
+    if definition.log_options().changed():
+        settings["data preparation"] = repr(definition.log_options())
     settings.update(algorithm=args.algorithm, seed=args.seed, n_evals=args.evals, pop_size=args.pop_size,
                     versions=f"gfid_moo {gfid_moo.__version__}, pymoo {pymoo.__version__}")
     checkpoint = Checkpoint(out / "checkpoint", settings)
@@ -322,12 +435,31 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--out", required=True, help="FILE.csv or FILE.parquet")
     simulate.add_argument("--no-noise", action="store_true", help="no measurement noise")
     simulate.add_argument("--test-path", action="store_true", help="the random test path: noise-free, true torques")
+    simulate.add_argument("--log-rate-hz", type=float, default=None,
+                          help="logging rate (default: every 5 ms); the control rate (1 kHz) must be a multiple")
+    simulate.add_argument("--raw", action="store_true",
+                          help="write the log as a logger does: unfiltered noisy t, q, dq, tau, no ddq")
+    simulate.add_argument("--jitter-ms", type=float, default=0.0,
+                          help="log sample k at k / rate + U(-J/2, J/2) ms, J < the logging period (a raw log)")
+    simulate.add_argument("--stale-fraction", type=float, default=0.0,
+                          help="this share of the rows written twice, exactly (a raw log)")
+    simulate.add_argument("--coulomb", default=None,
+                          help="Coulomb friction tau_c tanh(dq / eps) [N m | N]: a value or one per joint, "
+                               "comma-separated (default 0)")
+    simulate.add_argument("--stribeck", default=None,
+                          help="Stribeck bump (tau_s - tau_c) exp(-(dq / v_s)^2) tanh(dq / eps): tau_s - tau_c "
+                               "(default 0)")
+    simulate.add_argument("--stribeck-velocity", default=None,
+                          help=f"v_s [rad/s | m/s] (default {DEFAULT_STRIBECK_VELOCITY:g})")
+    simulate.add_argument("--friction-eps", default=None,
+                          help=f"eps of tanh(dq / eps) [rad/s | m/s] (default {DEFAULT_FRICTION_EPS:g})")
     simulate.set_defaults(run=cmd_simulate)
 
     for name, run, text in (("lsq", cmd_lsq, "the constant model by SVD least squares (Table 1)"),
                             ("reduce", cmd_reduce, "greedy SVD reduction of the training set (section 4)")):
         command = sub.add_parser(name, help=text)
-        command.add_argument("data", help="joint data file (.csv or .parquet)")
+        command.add_argument("data", nargs="+", help="joint data file(s) (.csv or .parquet), one experiment each")
+        add_data_arguments(command)
         command.add_argument("--structure", default=None,
                              help=f"{DEFAULT_STRUCTURE} (default) | generic | scara_paper | scara_lagrangian | "
                                   "scara_coriolis | rigid_body (needs --urdf) | FILE.toml")
@@ -352,7 +484,9 @@ def build_parser() -> argparse.ArgumentParser:
     baseline.set_defaults(run=cmd_baseline)
 
     identify = sub.add_parser("identify", help="evolve the fuzzy grey-box model (section 5)")
-    identify.add_argument("data", nargs="?", default=None, help="training data file (default: as the problem says)")
+    identify.add_argument("data", nargs="*", default=None,
+                          help="training data file(s), one experiment each (default: as the problem says)")
+    add_data_arguments(identify, problem_file=True)
     identify.add_argument("--problem", required=True, help="problem definition, e.g. problems/scara.toml")
     identify.add_argument("--test", default=None, help="test data file (default: the problem's test path)")
     identify.add_argument("--urdf", default=None,

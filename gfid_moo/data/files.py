@@ -1,6 +1,7 @@
-"""Joint data files: CSV or Parquet with columns t, q1..qp, dq1..dqp, [ddq1..ddqp], tau1..taup."""
+"""Joint data files: CSV or Parquet with columns t, q1..qp, dq1..dqp, [ddq1..ddqp], tau1..taup, [segment]."""
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -8,11 +9,14 @@ import numpy as np
 import pandas as pd
 
 from gfid_moo.atomic import atomic_path
-from gfid_moo.data.derivatives import filter_and_differentiate
-from gfid_moo.data.joint_data import DataError, JointData
+from gfid_moo.data.joint_data import DataError, JointData, RawLog
+from gfid_moo.data.preparation import (
+    LogOptions, Segment, butterworth, check_uniform, cut_window, decimation_ratio, filter_segment, grid_step,
+    median_step,
+    min_lowpass_samples, resample, split_at_gaps, stale_rows, window_of,
+)
 
 SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
-UNIFORM_RTOL = 1e-3
 # Largest |q|, |dq|, |ddq|, |tau| accepted: far beyond any robot, small enough that squares and
 # products in the regressor and the SVD stay finite.
 MAX_ABS = 1e15
@@ -90,64 +94,222 @@ def _numeric_column(frame: pd.DataFrame, column: str, path: Path) -> np.ndarray:
     return values
 
 
-def _check_time(t_s: np.ndarray, path: Path, uniform: bool) -> None:
-    """Time must increase; uniform sampling is needed only to estimate accelerations."""
+def _check_time(t_s: np.ndarray, path: Path, frame: pd.DataFrame | None = None,
+                rows: np.ndarray | None = None) -> None:
+    """Time must increase (uniform sampling, needed only to estimate accelerations: preparation.check_uniform)."""
     if len(t_s) < 2:
         return
     steps = np.diff(t_s)
     if (steps <= 0).any():
-        row = int(np.flatnonzero(steps <= 0)[0]) + 1
-        raise DataError(f"{path}: column 't' row {row}: time does not increase ({t_s[row - 1]} -> {t_s[row]})")
-    if not uniform:
-        return
-    dt = np.median(steps)
-    off = np.abs(steps - dt) > UNIFORM_RTOL * dt
-    if off.any():
-        row = int(np.flatnonzero(off)[0]) + 1
-        raise DataError(
-            f"{path}: column 't' row {row}: non-uniform sampling (step {steps[row - 1]:.6g} s, median {dt:.6g} s); "
-            "accelerations can only be estimated from uniformly sampled data (or give ddq1..ddqp)"
-        )
+        i = int(np.flatnonzero(steps <= 0)[0]) + 1
+        row = i if rows is None else int(rows[i])
+        hint = ""
+        if frame is not None and rows is None and frame.iloc[i].equals(frame.iloc[i - 1]):
+            hint = f"; the row repeats row {row - 1} exactly (a stale row: drop_stale drops them)"
+        raise DataError(f"{path}: column 't' row {row}: time does not increase ({t_s[i - 1]} -> {t_s[i]}){hint}")
 
 
-def read_joint_data(path, n_joints: int | None = None, require_torque: bool = True) -> JointData:
+def read_joint_data(path, n_joints: int | None = None, require_torque: bool = True,
+                    options: LogOptions | None = None) -> JointData:
     """Read and validate a joint data file; accelerations are estimated when absent.
 
     With require_torque=False a file without tau columns is accepted (e.g. a path to predict
-    torques for): its tau is zeros and meta["torque"] is "absent".
+    torques for): its tau is zeros and meta["torque"] is "absent". `options` prepare a raw log
+    (gfid_moo.data.preparation; the default leaves a uniformly sampled file as it is); a test
+    window needs read_experiments.
     """
-    path = Path(path)
+    options = LogOptions() if options is None else options
+    if options.has_test_part:
+        raise DataError(f"{path}: a test window or fraction splits the log: read it with read_experiments")
+    training, _, meta = _file_segments(Path(path), n_joints, require_torque, options)
+    return _joint_data(training, str(path), meta)
+
+
+def read_experiments(paths, options: LogOptions | None = None, n_joints: int | None = None,
+                     require_torque: bool = True) -> tuple[JointData, JointData | None]:
+    """Several experiment files as one training set, and the test part of options.test_window /
+    test_fraction (None without one): each file prepared apart, its segments kept apart
+    (JointData.segment), so that no filter or derivative runs from one file into the next. A test
+    window applies to every file, in its own t."""
+    options = LogOptions() if options is None else options
+    paths = [Path(p) for p in ([paths] if isinstance(paths, (str, Path)) else paths)]
+    if not paths:
+        raise DataError("no data file given")
+    training, test, metas = [], [], []
+    for path in paths:
+        part, held_out, meta = _file_segments(path, n_joints, require_torque, options)
+        n_joints = part[0].signals["q"].shape[1] if part else held_out[0].signals["q"].shape[1]
+        training += part
+        test += held_out
+        metas.append(meta)
+    source = " + ".join(str(p) for p in paths)
+    meta = metas[0] if len(metas) == 1 else {
+        "files": [str(p) for p in paths], "file_meta": metas,
+        "stale_rows_dropped": sum(m.get("stale_rows_dropped", 0) for m in metas),
+        "notes": [n for m in metas for n in m.get("notes", [])]}
+    if not training:
+        raise DataError(f"{source}: the test part leaves no training samples")
+    held = None
+    if options.has_test_part:
+        what = (f"test_window [{options.test_window[0]:g}, {options.test_window[1]:g}) s" if options.test_window
+                else f"test_fraction [{options.test_fraction[0]:g}, {options.test_fraction[1]:g})")
+        if not test:
+            raise DataError(f"{source}: {what} holds no sample")
+        held = _joint_data(test, f"{source} ({what})", {"files": [str(p) for p in paths], "test": what})
+        meta = {**meta, "test": what}
+    return _joint_data(training, source, meta), held
+
+
+def _file_segments(path: Path, n_joints, require_torque: bool, options: LogOptions):
+    """(training segments, test segments, meta) of one file, prepared as `options` say."""
     frame = _read_table(path)
     if "t" not in frame.columns:
         raise DataError(f"{path}: missing column 't'")
     p = _joint_count(frame, path, require_torque)
     has_torque = "tau1" in frame.columns
+    has_ddq = "ddq1" in frame.columns
     if n_joints is not None and p != n_joints:
         raise DataError(f"{path}: the file has {p} joints, expected {n_joints}")
     t_s = _numeric_column(frame, "t", path)
-    _check_time(t_s, path, uniform="ddq1" not in frame.columns)
+    labels = _segment_column(frame, path)
+    if not options.drop_stale and labels is None:
+        _check_time(t_s, path, frame=frame)
     signal = {
         prefix: np.column_stack([_numeric_column(frame, f"{prefix}{i}", path) for i in range(1, p + 1)])
-        for prefix in ("q", "dq") + (("tau",) if has_torque else ()) + (("ddq",) if "ddq1" in frame.columns else ())
+        for prefix in ("q", "dq") + (("tau",) if has_torque else ()) + (("ddq",) if has_ddq else ())
     }
     meta = {"file": str(path)}
+    notes = []
+    rows = np.arange(len(t_s))
+    if options.drop_stale:
+        stale = stale_rows(t_s, signal)
+        keep = ~stale
+        t_s, rows = t_s[keep], rows[keep]
+        signal = {k: v[keep] for k, v in signal.items()}
+        labels = None if labels is None else labels[keep]
+        meta["stale_rows_dropped"] = int(stale.sum())
+        notes.append(f"{path}: {int(stale.sum())} stale rows dropped (repeating the previous row exactly)")
     if not has_torque:
         signal["tau"] = np.zeros_like(signal["q"])
         meta["torque"] = "absent"
-    if "ddq" not in signal:
-        if len(t_s) < 3:
-            raise DataError(f"{path}: too few samples ({len(t_s)}) to estimate accelerations")
-        filtered = filter_and_differentiate(t_s, signal["q"], signal["dq"], signal["tau"])
-        signal.update(filtered)
+    whole = Segment(t_s, signal, rows)
+    if labels is None:
+        pieces = [whole]
+    else:
+        change = np.flatnonzero(labels[1:] != labels[:-1]) + 1
+        bounds = np.concatenate([[0], change, [len(t_s)]])
+        pieces = [whole.take(slice(a, b)) for a, b in zip(bounds[:-1], bounds[1:])]
+    if options.drop_stale or labels is not None:
+        for piece in pieces:
+            _check_time(piece.t, path, rows=piece.row)
+    if has_ddq:
+        if any(n in options.changed() for n in ("resample", "lowpass_hz", "period_s")):
+            notes.append(f"{path}: ddq given: used as it is (no resampling, low-pass or decimation)")
+        training, test = _cut(pieces, options, t_s)
+    else:
+        training, test = _cut(_uniform(pieces, path, options, notes), options, t_s)
+        training, test = _filtered(training, path, options, notes), _filtered(test, path, options, [])
         meta["accelerations"] = "estimated"
-    return JointData(t_s, signal["q"], signal["dq"], signal["ddq"], signal["tau"], source=str(path), meta=meta)
+    if not training and not test:
+        raise DataError(f"{path}: too few samples ({len(t_s)}) to estimate accelerations")
+    if options.changed() or len(training) + len(test) > 1:
+        meta["segments"] = [{"rows": [int(s.row[0]), int(s.row[-1])], "t_s": [float(s.t[0]), float(s.t[-1])],
+                             "samples": s.n} for s in training]
+    if notes:
+        meta["notes"] = notes
+    return training, test, meta
 
 
-def joint_data_frame(data: JointData) -> pd.DataFrame:
+def _segment_column(frame: pd.DataFrame, path: Path) -> np.ndarray | None:
+    """The optional 'segment' column (written for data of several experiments), as integers."""
+    if "segment" not in frame.columns:
+        return None
+    values = _numeric_column(frame, "segment", path)
+    bad = values != np.round(values)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        raise DataError(f"{path}: column 'segment' row {row}: {values[row]!r} is not an integer")
+    return values.astype(np.int64)
+
+
+def _uniform(pieces: list[Segment], path: Path, options: LogOptions, notes: list[str]) -> list[Segment]:
+    """Uniformly sampled segments: checked (resampling off) or split at gaps and resampled."""
+    if options.resample == "off":
+        for piece in pieces:
+            if piece.n > 1:
+                check_uniform(piece.t, piece.row, str(path), options.max_gap_steps)
+        return pieces
+    dt_raw = median_step(np.concatenate([piece.t for piece in pieces])) if sum(p.n for p in pieces) > 1 else 0.0
+    dt = options.resample_s if options.resample_s > 0 else grid_step(dt_raw)
+    if not dt > 0:
+        raise DataError(f"{path}: too few samples to resample")
+    out, gap_rows = [], []
+    for piece in pieces:
+        parts, rows = split_at_gaps(piece, options.max_gap_steps) if piece.n > 2 else ([piece], [])
+        gap_rows += rows
+        out += [resample(part, dt, options.resample) for part in parts if part.n > 1]
+    notes.append(f"{path}: resampled ({options.resample}) onto t = k * {dt:.6g} s"
+                 + (f"; split at {len(gap_rows)} gap(s) longer than {options.max_gap_steps:g} median steps, "
+                    f"at row(s) {', '.join(map(str, gap_rows[:10]))}{' ...' if len(gap_rows) > 10 else ''}"
+                    if gap_rows else ""))
+    return [piece for piece in out if piece.n > 0]
+
+
+def _cut(pieces: list[Segment], options: LogOptions, t_s: np.ndarray):
+    window = window_of(t_s, options) if len(t_s) else None
+    return (pieces, []) if window is None else cut_window(pieces, window)
+
+
+def _filtered(pieces: list[Segment], path: Path, options: LogOptions, notes: list[str]) -> list[Segment]:
+    """Every segment low-passed, differentiated and decimated apart; segments too short to filter dropped."""
+    out, short = [], []
+    for piece in pieces:
+        dt = median_step(piece.t) if piece.n > 1 else math.nan
+        sos, needed = None, 3
+        if options.lowpass_hz > 0 and piece.n > 1:
+            sos = butterworth(options.lowpass_hz, options.lowpass_order, dt, str(path))
+            needed = min_lowpass_samples(sos)
+        ratio = decimation_ratio(dt, options.period_s, str(path)) if options.period_s > 0 and piece.n > 1 else 1
+        if options.lowpass_hz > 0 and ratio > 1 and not options.lowpass_hz < 0.5 / (ratio * dt):
+            raise DataError(f"{path}: lowpass_hz = {options.lowpass_hz:g} Hz is not below the Nyquist frequency "
+                            f"{0.5 / (ratio * dt):.6g} Hz of period_s = {options.period_s:g} s: the decimated data "
+                            "would alias")
+        if piece.n < needed:
+            short.append(piece)
+            continue
+        out.append(filter_segment(piece, dt, sos, ratio))
+    if short and (out or len(pieces) > 1):
+        notes.append(f"{path}: {len(short)} segment(s) of fewer than {needed} samples dropped (from row(s) "
+                     f"{', '.join(str(int(p.row[0])) for p in short[:10])})")
+    elif short:
+        raise DataError(f"{path}: too few samples ({short[0].n}) to estimate accelerations")
+    if options.lowpass_hz > 0 and out:
+        notes.append(f"{path}: zero-phase Butterworth low-pass {options.lowpass_hz:g} Hz (order "
+                     f"{options.lowpass_order}) on q, dq, tau; ddq by central differences")
+    if options.period_s > 0 and out:
+        notes.append(f"{path}: decimated to {options.period_s:g} s")
+    return out
+
+
+def _joint_data(segments: list[Segment], source: str, meta: dict) -> JointData:
+    """The segments end to end; their labels in JointData.segment when there are several."""
+    cat = {k: np.concatenate([s.signals[k] for s in segments]) for k in ("q", "dq", "ddq", "tau")}
+    labels = None
+    if len(segments) > 1:
+        labels = np.repeat(np.arange(len(segments)), [s.n for s in segments])
+    return JointData(np.concatenate([s.t for s in segments]), cat["q"], cat["dq"], cat["ddq"], cat["tau"],
+                     source=source, meta=meta, segment=labels)
+
+
+def joint_data_frame(data: JointData | RawLog) -> pd.DataFrame:
+    """Columns t, q.., dq.., ddq.. (none for a RawLog), tau.., and 'segment' for several experiments."""
     columns = {"t": data.t_s}
     for prefix in ("q", "dq", "ddq", "tau"):
-        values = getattr(data, prefix)
-        columns.update({f"{prefix}{i + 1}": values[:, i] for i in range(data.n_joints)})
+        values = getattr(data, prefix, None)
+        if values is not None:
+            columns.update({f"{prefix}{i + 1}": values[:, i] for i in range(data.n_joints)})
+    if getattr(data, "segment", None) is not None:
+        columns["segment"] = data.segment
     return pd.DataFrame(columns)
 
 
@@ -163,5 +325,5 @@ def write_table(frame: pd.DataFrame, path) -> Path:
     return path
 
 
-def write_joint_data(data: JointData, path) -> Path:
+def write_joint_data(data: JointData | RawLog, path) -> Path:
     return write_table(joint_data_frame(data), path)

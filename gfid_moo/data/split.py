@@ -18,7 +18,9 @@ class Split(NamedTuple):
 def contiguous_split(n_samples: int, fraction: float, n_segments: int, guard: int) -> Split:
     """Validation = n_segments contiguous stretches holding `fraction` of the record, spread evenly
     over it; `guard` samples on each side of a stretch belong to neither part, so that filtered,
-    correlated neighbours cannot leak from training into validation. fraction = 0: no validation."""
+    correlated neighbours cannot leak from training into validation. fraction = 0: no validation.
+    Indices run on across the segments of several experiments (JointData.segment): a stretch may span
+    two, which leaks nothing, since every filter ran within its own segment."""
     if not 0 <= fraction < 1:
         raise DataError(f"validation fraction must be in [0, 1), got {fraction}")
     if n_segments < 1 or guard < 0:

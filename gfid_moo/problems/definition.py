@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from gfid_moo.data.joint_data import DataError, JointData
+from gfid_moo.data.preparation import RESAMPLE_METHODS, LogOptions
 from gfid_moo.data.split import contiguous_split, evenly_spaced
 from gfid_moo.fuzzy import TSKLayout
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout
@@ -25,6 +26,7 @@ from gfid_moo.problems.greybox_fuzzy import (
 from gfid_moo.toml_file import check_type, read_toml
 
 FIT_SETS = ("sized", "reduced", "all")
+LOG_DEFAULTS = {f.name: f.default for f in fields(LogOptions)}  # the [data] preparation settings, as LogOptions
 MAX_MFS = 9  # per input: the rule grid grows as the product over inputs
 
 
@@ -50,6 +52,26 @@ class ProblemDefinition:
     test_samples: int = setting("data.test_samples", 10_000, int, doc="samples of the simulated test path")
     seed: int = setting("data.seed", 0, int, doc="simulation seed (the test path uses seed + 1)")
     noise: bool = setting("data.noise", True, bool, doc="measurement noise on the simulated data")
+    data_files: tuple[str, ...] | None = setting("data.files", None, list,
+                                                 doc="training data files, one experiment each, as one training set")
+    drop_stale: bool = setting("data.drop_stale", LOG_DEFAULTS["drop_stale"], bool,
+                               doc="drop rows that repeat the previous row exactly (all columns, or all but t)")
+    resample: str = setting("data.resample", LOG_DEFAULTS["resample"], str, RESAMPLE_METHODS,
+                            doc="interpolate onto a uniform grid, split at gaps; off: the file must be uniform")
+    resample_s: float = setting("data.resample_s", LOG_DEFAULTS["resample_s"], float,
+                                doc="grid step [s]; 0: the median step rounded to 1 us")
+    max_gap_steps: float = setting("data.max_gap_steps", LOG_DEFAULTS["max_gap_steps"], float,
+                                   doc="a step longer than this many median steps is a gap")
+    lowpass_hz: float = setting("data.lowpass_hz", LOG_DEFAULTS["lowpass_hz"], float,
+                                doc="zero-phase Butterworth cutoff on q, dq, tau [Hz]; 0: Savitzky-Golay")
+    lowpass_order: int = setting("data.lowpass_order", LOG_DEFAULTS["lowpass_order"], int,
+                                 doc="Butterworth order (applied forward and backward)")
+    period_s: float = setting("data.period_s", LOG_DEFAULTS["period_s"], float,
+                              doc="decimate to this period after filtering [s]; 0: keep the step")
+    test_window: tuple[float, float] | None = setting("data.test_window", LOG_DEFAULTS["test_window"], list,
+                                                      doc="[start, stop) s of each file's t: the test part")
+    test_fraction: tuple[float, float] | None = setting("data.test_fraction", LOG_DEFAULTS["test_fraction"], list,
+                                                        doc="[start, stop) of each file's duration: the test part")
     validation_fraction: float = setting("validation.fraction", 0.2, float,
                                          doc="share of the data held out for choosing the model")
     validation_segments: int = setting("validation.segments", 2, int, doc="contiguous stretches it is split into")
@@ -107,8 +129,13 @@ class ProblemDefinition:
                 raise ProblemFileError(f"{path}: unknown key {key!r} (known: {', '.join(sorted(known))})")
             value = check_type(value, known[key].metadata["types"], f"{path}: {key}", ProblemFileError)
             values[known[key].name] = tuple(value) if isinstance(value, list) else value
-        if "data_file" in values and "robot" not in values:
+        if ("data_file" in values or "data_files" in values) and "robot" not in values:
             values["robot"] = None
+        files = values.get("data_files")
+        if files is not None:
+            if not files or not all(isinstance(f, str) for f in files):
+                raise ProblemFileError(f"{path}: data.files must be a non-empty list of file names, got {list(files)!r}")
+            values["data_files"] = tuple(_relative(f, path) for f in files)
         for name in ("data_file", "test_file"):
             if values.get(name) is not None:
                 values[name] = _relative(values[name], path)
@@ -130,7 +157,9 @@ class ProblemDefinition:
             if isinstance(value, float) and not math.isfinite(value):
                 raise ProblemFileError(f"{src}: {key} must be finite, got {value!r}")
         checks = (
-            (self.robot is not None or self.data_file is not None, "[data] needs robot or file"),
+            (self.robot is not None or self.data_file is not None or self.data_files is not None,
+             "[data] needs robot, file or files"),
+            (self.data_file is None or self.data_files is None, "give data.file or data.files, not both"),
             (self.samples >= 10 and self.test_samples >= 10, "data.samples and data.test_samples must be >= 10"),
             (0 <= self.validation_fraction < 0.9, "validation.fraction must be in [0, 0.9)"),
             (self.validation_segments >= 1 and self.validation_guard >= 0,
@@ -154,15 +183,50 @@ class ProblemDefinition:
         for ok, message in checks:
             if not ok:
                 raise ProblemFileError(f"{src}: {message}")
+        self._validate_log_options()
+
+    def _validate_log_options(self) -> None:
+        """The data-preparation settings: their own checks (LogOptions), and where they apply."""
+        try:
+            options = self.log_options()
+        except DataError as err:
+            raise ProblemFileError(f"{self.source}: data.{err}") from None
+        changed = options.changed()
+        if changed and self.data_file is None and self.data_files is None:
+            raise ProblemFileError(f"{self.source}: data.{changed[0]} prepares data files (data.file, data.files), "
+                                   "not the simulated robot")
+        if options.has_test_part and self.test_file is not None:
+            raise ProblemFileError(f"{self.source}: give data.test_file or a test window "
+                                   "(data.test_window, data.test_fraction), not both")
+
+    def log_options(self) -> LogOptions:
+        """The [data] table's preparation settings (gfid_moo.data.preparation)."""
+        return LogOptions(**{name: getattr(self, name) for name in LOG_DEFAULTS})
+
+    def read_data(self, files, test_file=None) -> tuple[JointData, JointData | None]:
+        """(training data, test part or None) of data files prepared as the [data] table says: the test
+        part is `test_file`, or the test window of the files."""
+        from gfid_moo.data.files import read_experiments
+
+        data, test = read_experiments(files, self.log_options())
+        if test_file is not None:
+            test = self.read_test(test_file, data.n_joints)
+        return data, test
+
+    def read_test(self, path, n_joints: int | None = None) -> JointData:
+        """A test file prepared as the training files (without a test window)."""
+        from dataclasses import replace
+
+        from gfid_moo.data.files import read_joint_data
+
+        return read_joint_data(path, n_joints=n_joints,
+                               options=replace(self.log_options(), test_window=None, test_fraction=None))
 
     def load_data(self) -> tuple[JointData, JointData | None]:
         """(data, test path or None) as the definition says."""
-        from gfid_moo.data.files import read_joint_data
-
-        if self.data_file is not None:
-            data = read_joint_data(self.data_file)
-            test = read_joint_data(self.test_file, n_joints=data.n_joints) if self.test_file else None
-            return data, test
+        if self.data_file is not None or self.data_files is not None:
+            return self.read_data([self.data_file] if self.data_file is not None else list(self.data_files),
+                                  self.test_file)
         from gfid_moo.data.simulation import NoiseModel, random_test_path, simulate_pid
         from gfid_moo.robots import load_robot
 

@@ -1,0 +1,253 @@
+"""Raw logs to uniformly sampled segments: stale rows, resampling, gaps, zero-phase low-pass, decimation.
+
+A log as a real logger writes it has repeated (stale) rows, jittered timestamps and gaps. The steps,
+in this order, each a setting of `LogOptions` (all off by default: the file must then be uniformly
+sampled, as before):
+
+1. drop_stale: a row equal to the previous one in every column, or in every column but t, is dropped
+   (counted in meta["stale_rows_dropped"]).
+2. resample: the log is cut at every step longer than max_gap_steps median steps (a gap), and each
+   stretch is interpolated ("linear": np.interp; "cubic": scipy's not-a-knot CubicSpline) onto the
+   grid t = k dt (whole multiples of dt = resample_s, or of the median step rounded to 1 us, so that
+   every stretch and file shares one grid). Error on a simulated log (benchmarks/bench_resampling.py: UR5, PID at 1 kHz,
+   logged at 1 kHz with uniform jitter of +-0.4 ms, noise-free, 20,000 samples), relative RMS against
+   the same run logged without jitter, worst joint: linear 9e-7 (q), 6e-6 (dq), 3e-6 (tau); cubic 2e-9,
+   3e-6, 1e-6; after the 15 Hz low-pass below ddq 8e-6 (linear), 5e-6 (cubic).
+   With resampling off a non-uniform step is refused as before (naming the row), a gap too.
+3. A test window (seconds of the file's t) is cut out here, before any filter, so that no filtered
+   sample of the training part has seen the test part; the training part then has a gap there.
+4. lowpass_hz > 0: Butterworth of lowpass_order, applied forward and backward (scipy's sosfiltfilt:
+   zero phase, squared magnitude) alike to q, dq and tau; ddq by central differences of the filtered
+   dq (np.gradient, second order, one-sided at the ends). lowpass_hz = 0: the Savitzky-Golay filter
+   and derivative of gfid_moo.data.derivatives.
+5. period_s > 0: every (period_s / dt)-th sample of each filtered stretch (a whole multiple of dt;
+   without lowpass_hz the Savitzky-Golay window is the only anti-aliasing filter).
+
+Every filter and derivative runs within one segment: never across a gap nor from one file into the next.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from gfid_moo.data.joint_data import DataError
+
+RESAMPLE_METHODS = ("off", "linear", "cubic")
+SIGNALS = ("q", "dq", "tau")
+UNIFORM_RTOL = 1e-3  # a step within this of the median is uniform
+MULTIPLE_RTOL = 1e-6  # period_s / dt within this of a whole number
+GRID_ROUNDING_S = 1e-6
+
+
+@dataclass(frozen=True)
+class LogOptions:
+    """How a log becomes joint data (the module's steps 1-5); every default leaves a uniform file as it is.
+
+    test_window: [start, stop) in seconds of each file's t; test_fraction: [start, stop) as fractions of
+    each file's duration. Either one cuts the test part out of the log (read_experiments)."""
+
+    drop_stale: bool = False
+    resample: str = "off"
+    resample_s: float = 0.0  # 0: the median step of each file
+    max_gap_steps: float = 5.0  # a step longer than this many median steps is a gap
+    lowpass_hz: float = 0.0  # 0: Savitzky-Golay
+    lowpass_order: int = 4
+    period_s: float = 0.0  # 0: keep the step
+    test_window: tuple[float, float] | None = None
+    test_fraction: tuple[float, float] | None = None
+
+    def __post_init__(self):
+        def fail(message):  # messages start with the setting's name (data.NAME in a problem file)
+            raise DataError(message)
+
+        if self.resample not in RESAMPLE_METHODS:
+            fail(f"resample must be one of {RESAMPLE_METHODS}, got {self.resample!r}")
+        for name in ("resample_s", "lowpass_hz", "period_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                fail(f"{name} must be a finite number >= 0 (0: off), got {value!r}")
+        if not (isinstance(self.max_gap_steps, (int, float)) and self.max_gap_steps > 1
+                and math.isfinite(self.max_gap_steps)):
+            fail(f"max_gap_steps must be a finite number > 1, got {self.max_gap_steps!r}")
+        if isinstance(self.lowpass_order, bool) or not isinstance(self.lowpass_order, int) \
+                or not 1 <= self.lowpass_order <= 10:
+            fail(f"lowpass_order must be an integer in [1, 10], got {self.lowpass_order!r}")
+        for name, low, high in (("test_window", -math.inf, math.inf), ("test_fraction", 0.0, 1.0)):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            ok = (isinstance(value, (tuple, list)) and len(value) == 2
+                  and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+                  and low <= value[0] < value[1] <= high)
+            if not ok:
+                bounds = "" if name == "test_window" else " within [0, 1]"
+                fail(f"{name} must be [start, stop] with start < stop{bounds}, got {value!r}")
+            object.__setattr__(self, name, (float(value[0]), float(value[1])))
+        if self.test_window is not None and self.test_fraction is not None:
+            fail("test_window and test_fraction: give one, not both")
+
+    @property
+    def has_test_part(self) -> bool:
+        return self.test_window is not None or self.test_fraction is not None
+
+    def changed(self) -> list[str]:
+        """Names of the settings that differ from their defaults."""
+        return [f.name for f in fields(self) if getattr(self, f.name) != f.default]
+
+
+@dataclass(frozen=True, eq=False)
+class Segment:
+    """A stretch of one file without a gap: t (K,) increasing, signals q, dq, tau [, ddq] (K, p);
+    `row` (K,) the file rows the samples come from (the row before, for resampled samples)."""
+
+    t: np.ndarray
+    signals: dict
+    row: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return len(self.t)
+
+    def take(self, keep) -> "Segment":
+        return Segment(self.t[keep], {k: v[keep] for k, v in self.signals.items()}, self.row[keep])
+
+
+def stale_rows(t: np.ndarray, signals: dict) -> np.ndarray:
+    """(K,) True where a row repeats the previous row exactly in every signal column (t may differ)."""
+    stale = np.zeros(len(t), dtype=bool)
+    if len(t) > 1:
+        stale[1:] = np.all(np.column_stack([v[1:] == v[:-1] for v in signals.values()]), axis=1)
+    return stale
+
+
+def median_step(t: np.ndarray) -> float:
+    return float(np.median(np.diff(t)))
+
+
+def grid_step(median_s: float) -> float:
+    """The resampling step for a median step: rounded to whole microseconds (a jittered 1 kHz log's median
+    step is 1 ms +- a few us), unless shorter than 10 us."""
+    return round(median_s / GRID_ROUNDING_S) * GRID_ROUNDING_S if median_s >= 10 * GRID_ROUNDING_S else median_s
+
+
+def check_uniform(t: np.ndarray, rows: np.ndarray, source: str, max_gap_steps: float) -> None:
+    """Refuses a non-uniform step (the row and both times named); a gap is named as one."""
+    steps = np.diff(t)
+    dt = np.median(steps)
+    off = np.abs(steps - dt) > UNIFORM_RTOL * dt
+    if not off.any():
+        return
+    i = int(np.flatnonzero(off)[0])
+    row = int(rows[i + 1])
+    if steps[i] > max_gap_steps * dt:
+        raise DataError(
+            f"{source}: column 't' row {row}: a gap of {steps[i]:.6g} s ({steps[i] / dt:.3g} median steps of "
+            f"{dt:.6g} s) from t = {t[i]:.6g} s; with resampling on (resample = 'linear') the log is split there")
+    raise DataError(
+        f"{source}: column 't' row {row}: non-uniform sampling (step {steps[i]:.6g} s, median {dt:.6g} s); "
+        "accelerations can only be estimated from uniformly sampled data (or give ddq1..ddqp, or resample)")
+
+
+def split_at_gaps(segment: Segment, max_gap_steps: float) -> tuple[list[Segment], list[int]]:
+    """Segments between steps longer than max_gap_steps median steps, and the rows that start after a gap."""
+    steps = np.diff(segment.t)
+    gaps = np.flatnonzero(steps > max_gap_steps * np.median(steps)) + 1
+    bounds = np.concatenate([[0], gaps, [segment.n]])
+    parts = [segment.take(slice(a, b)) for a, b in zip(bounds[:-1], bounds[1:])]
+    return parts, [int(segment.row[g]) for g in gaps]
+
+
+def resample(segment: Segment, dt_s: float, method: str) -> Segment:
+    """The segment interpolated onto t = k dt_s (k whole) within [t_first, t_last] (module step 2)."""
+    t = segment.t
+    first, last = math.ceil(t[0] / dt_s - 1e-9), math.floor(t[-1] / dt_s + 1e-9)
+    grid = np.arange(first, last + 1) * dt_s
+    grid = np.clip(grid, t[0], t[-1])  # rounding at the ends: never extrapolate
+    if len(grid) == 0:
+        return Segment(grid, {k: v[:0] for k, v in segment.signals.items()}, segment.row[:0])
+    from scipy.interpolate import CubicSpline  # scipy's submodules load when used: the CLI starts faster
+
+    if method == "linear" or len(t) < 4:
+        signals = {k: np.column_stack([np.interp(grid, t, v[:, j]) for j in range(v.shape[1])])
+                   for k, v in segment.signals.items()}
+    else:
+        signals = {k: CubicSpline(t, v, axis=0)(grid) for k, v in segment.signals.items()}
+    before = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, len(t) - 1)
+    return Segment(grid, signals, segment.row[before])
+
+
+def butterworth(cutoff_hz: float, order: int, dt_s: float, source: str):
+    """Second-order sections of the Butterworth low-pass; refuses a cutoff at or above Nyquist."""
+    from scipy.signal import butter
+
+    nyquist = 0.5 / dt_s
+    if not cutoff_hz < nyquist:
+        raise DataError(f"{source}: lowpass_hz = {cutoff_hz:g} Hz is not below the Nyquist frequency "
+                        f"{nyquist:.6g} Hz of the step {dt_s:.6g} s")
+    return butter(order, cutoff_hz, fs=1.0 / dt_s, output="sos")
+
+
+def lowpass(x: np.ndarray, sos) -> np.ndarray:
+    """Zero-phase Butterworth low-pass of each column (forward and backward, scipy's sosfiltfilt)."""
+    from scipy.signal import sosfiltfilt
+
+    return sosfiltfilt(sos, x, axis=0)
+
+
+def min_lowpass_samples(sos) -> int:
+    """Fewest samples sosfiltfilt filters with its default padding."""
+    zeros = min((sos[:, 2] == 0).sum(), (sos[:, 5] == 0).sum())
+    return 3 * (2 * len(sos) + 1 - int(zeros)) + 1
+
+
+def decimation_ratio(dt_s: float, period_s: float, source: str) -> int:
+    """period_s / dt_s, refused unless a whole number >= 1."""
+    ratio = period_s / dt_s
+    r = int(round(ratio))
+    if ratio < 1 - MULTIPLE_RTOL:
+        raise DataError(f"{source}: period_s = {period_s:g} s is shorter than the step {dt_s:.6g} s")
+    if abs(ratio - r) > MULTIPLE_RTOL * ratio:
+        raise DataError(f"{source}: period_s = {period_s:g} s is not a whole multiple of the step {dt_s:.6g} s "
+                        f"(ratio {ratio:.6g}); choose a multiple, or resample_s")
+    return r
+
+
+def filter_segment(segment: Segment, dt_s: float, sos, ratio: int) -> Segment:
+    """Low-pass q, dq, tau alike and estimate ddq within one uniform segment (Butterworth when `sos`,
+    else Savitzky-Golay), then keep every ratio-th sample (steps 4, 5)."""
+    from gfid_moo.data.derivatives import filter_and_differentiate
+
+    q, dq, tau = (segment.signals[k] for k in SIGNALS)
+    if sos is not None:
+        out = {k: lowpass(v, sos) for k, v in zip(SIGNALS, (q, dq, tau))}
+        out["ddq"] = np.gradient(out["dq"], dt_s, axis=0, edge_order=2)
+    else:
+        out = filter_and_differentiate(segment.t, q, dq, tau)
+    filtered = Segment(segment.t, out, segment.row)
+    return filtered if ratio == 1 else filtered.take(slice(None, None, ratio))
+
+
+def window_of(t: np.ndarray, options: LogOptions) -> tuple[float, float] | None:
+    """The test window [start, stop) in seconds of a file whose times are t."""
+    if options.test_window is not None:
+        return options.test_window
+    if options.test_fraction is not None:
+        span = t[-1] - t[0]
+        start, stop = options.test_fraction
+        return t[0] + start * span, math.inf if stop >= 1 else t[0] + stop * span  # stop = 1: the end included
+    return None
+
+
+def cut_window(segments: list[Segment], window) -> tuple[list[Segment], list[Segment]]:
+    """(training, test): the samples with start <= t < stop go to test, the rest (split there) to training."""
+    training, test = [], []
+    for segment in segments:
+        inside = (segment.t >= window[0]) & (segment.t < window[1])
+        change = np.flatnonzero(np.diff(inside.astype(np.int8))) + 1
+        bounds = np.concatenate([[0], change, [segment.n]])
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            if b > a:
+                (test if inside[a] else training).append(segment.take(slice(a, b)))
+    return training, test
