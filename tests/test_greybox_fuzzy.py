@@ -13,7 +13,7 @@ from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel
 from gfid_moo.greybox.model_file import ModelFileError, load_model, model_to_dict, save_model
 from gfid_moo.greybox.regressor import gradient_multipliers, multipliers
 from gfid_moo.greybox.structure import GreyBoxStructure, load_structure
-from gfid_moo.search.identify import choose_solution
+from gfid_moo.search.identify import SimplestWithinTolerance
 from gfid_moo.problems.definition import ProblemDefinition, ProblemFileError
 
 from conftest import random_joint_data
@@ -196,5 +196,5 @@ def test_invalid_problem_files_name_the_problem(tmp_path, text, message):
 
 def test_chosen_solution_is_the_simplest_within_tolerance():
     F = np.array([[1.00, 0.5, 0.5], [1.03, 0.2, 0.1], [1.04, 0.3, 0.3], [2.0, 0.0, 0.0]])
-    assert choose_solution(F, rel_tol=0.05) == 1
-    assert choose_solution(F, rel_tol=0.0) == 0
+    assert SimplestWithinTolerance(0.05).do(F) == 1
+    assert SimplestWithinTolerance(0.0).do(F) == 0

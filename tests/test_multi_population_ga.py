@@ -175,6 +175,20 @@ def test_opt_is_the_archived_solution_with_the_lowest_weighted_sum():
     assert res.F.sum() == pytest.approx(res.archive.get("F").sum(axis=1).min())
 
 
+def test_objval_is_the_weighted_sum_of_the_objectives_with_unit_weights_by_default():
+    problem = GrayCodedProblem(get_problem("zdt1", n_var=5), n_bits=10)
+    for weights, expected in ((None, [1.0, 1.0]), ([2.0, 0.5], [2.0, 0.5])):
+        res = minimize(problem, small_ga(weights=weights), ("n_gen", 2), seed=1)
+        F, objval = res.algorithm.pop.get("F", "objval")
+        np.testing.assert_allclose(objval.astype(float), F @ expected)
+
+
+def test_weights_that_do_not_match_the_objectives_are_refused():
+    problem = GrayCodedProblem(get_problem("zdt1", n_var=5), n_bits=10)
+    with pytest.raises(ValueError, match="n_obj = 2"):
+        minimize(problem, small_ga(weights=[1.0, 1.0, 1.0]), ("n_gen", 2), seed=0)
+
+
 def test_archive_false_keeps_no_archive():
     res = minimize(OneMax(10), small_ga(archive=False), ("n_gen", 3), seed=0)
     assert res.archive is None
@@ -225,6 +239,7 @@ def test_binary_defaults_reject_a_real_valued_problem_and_point_to_gray_coding()
         ({"n_subpopulations": 0}, "n_subpopulations"),
         ({"subpopulation_size": 1}, "subpopulation_size"),
         ({"generation_gap": 0.0}, "generation_gap"),
+        ({"weights": [1.0, np.nan]}, "weights"),
     ],
 )
 def test_invalid_settings_raise_naming_the_argument(kwargs, name):

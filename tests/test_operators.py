@@ -1,4 +1,6 @@
 """GA operators of the paper's GEATbx lineage: SUS, linear ranking, ordering, reinsertion, migration, archive."""
+import pickle
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -11,7 +13,6 @@ from gfid_moo.operators import (
     Migration,
     NonDominatedArchive,
     StochasticUniversalSampling,
-    WeightedSum,
     feasibility_order,
     linear_ranking,
     stochastic_universal_sampling,
@@ -119,20 +120,6 @@ def test_feasible_individuals_are_always_ordered_before_infeasible_ones(objval, 
 def test_feasible_individuals_are_ordered_by_objval_and_ties_in_cv_by_objval():
     order = feasibility_order(objval=[5.0, 1.0, 0.0, 2.0, -3.0], cv=[0.0, 0.0, 2.0, 2.0, 9.0])
     assert order.tolist() == [1, 0, 2, 3, 4]
-
-
-# --- scalarisation ----------------------------------------------------------------------------
-
-
-def test_weighted_sum_with_default_weights_is_the_sum_of_the_objectives_as_in_eq_10():
-    F = np.array([[0.2, 0.5, 0.25], [1.0, 0.0, 0.0]])
-    np.testing.assert_allclose(WeightedSum().do(F), [0.95, 1.0])
-    np.testing.assert_allclose(WeightedSum([2.0, 0.0, 1.0]).do(F), [0.65, 2.0])
-
-
-def test_weighted_sum_rejects_weights_that_do_not_match_the_objectives():
-    with pytest.raises(ValueError, match="n_obj = 2"):
-        WeightedSum([1.0, 1.0, 1.0]).do(np.ones((4, 2)))
 
 
 # --- reinsertion ------------------------------------------------------------------------------
@@ -250,6 +237,18 @@ def test_archive_drops_infeasible_solutions_once_a_feasible_one_is_found():
     assert archive.get("CV")[:, 0].tolist() == [1.0]
     archive = archive.add(feasible)
     assert archive.get("F")[:, 0].tolist() == [9.0]
+
+
+def test_the_archive_keeps_every_non_dominated_solution_however_many():
+    n = 450  # pymoo's MultiObjectiveArchive truncates to 100 beyond 200
+    archive = NonDominatedArchive().add(population(np.zeros(n), F=np.column_stack([np.arange(n), n - np.arange(n)])))
+    assert len(archive) == n
+
+
+def test_a_pickled_archive_keeps_its_settings_and_takes_more_solutions():
+    pop = population(np.zeros(3), F=[[0.0, 1.0], [1.0, 0.0], [2.0, 2.0]])
+    archive = pickle.loads(pickle.dumps(NonDominatedArchive().add(pop[:1])))
+    assert archive.max_size is None and len(archive.add(pop[1:])) == 2
 
 
 def test_adding_the_same_solutions_twice_leaves_the_archive_unchanged():

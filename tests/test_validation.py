@@ -10,7 +10,7 @@ from hypothesis import given, settings, strategies as st
 from gfid_moo import GreyBoxFuzzyProblem
 from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.data.split import contiguous_split, evenly_spaced
-from gfid_moo.search.identify import choose_solution, identify
+from gfid_moo.search.identify import SimplestWithinTolerance, identify
 from gfid_moo.problems import greybox_fuzzy
 from gfid_moo.problems.definition import ProblemDefinition, ProblemFileError
 
@@ -140,13 +140,13 @@ def test_too_large_a_model_for_the_data_is_refused_before_any_work(tmp_path):
         definition.build(data, None)
 
 
-def test_choose_solution_refuses_a_bad_tolerance_and_skips_non_finite_errors():
+def test_the_choice_refuses_a_bad_tolerance_and_skips_non_finite_errors():
     F = np.array([[np.nan, 0.0, 0.0], [2.0, 0.1, 0.1], [np.inf, 0.0, 0.0]])
-    assert choose_solution(F, 0.05) == 1
+    assert SimplestWithinTolerance(0.05).do(F) == 1
     with pytest.raises(ValueError, match="tolerance"):
-        choose_solution(F, -1)
+        SimplestWithinTolerance(-1)
     with pytest.raises(ValueError, match="finite error"):
-        choose_solution(F[[0, 2]], 0.05)
+        SimplestWithinTolerance(0.05).do(F[[0, 2]])
 
 
 @pytest.mark.parametrize("extra, problem_text, message", [

@@ -5,6 +5,7 @@ import numpy as np
 from pymoo.core.algorithm import Algorithm
 from pymoo.core.initialization import Initialization
 from pymoo.core.population import Population
+from pymoo.decomposition.weighted_sum import WeightedSum
 from pymoo.operators.crossover.pntx import TwoPointCrossover
 from pymoo.operators.mutation.bitflip import BitflipMutation
 from pymoo.operators.sampling.rnd import BinaryRandomSampling
@@ -16,7 +17,6 @@ from gfid_moo.operators.fitness.ranking import LinearRanking
 from gfid_moo.operators.migration import Migration
 from gfid_moo.operators.ordering import population_order, round_half_up
 from gfid_moo.operators.reinsertion import FitnessReinsertion
-from gfid_moo.operators.scalarisation import WeightedSum
 from gfid_moo.operators.selection.sus import StochasticUniversalSampling
 
 
@@ -55,9 +55,10 @@ class MultiPopulationGA(Algorithm):
     """Regional GA: `n_subpopulations` of `subpopulation_size` individuals evolve apart and
     exchange their best through `migration`.
 
-    Per generation and subpopulation: ObjVal = scalarisation(F) (stored on each individual
-    as "objval"), a total order (feasible by ObjVal, then infeasible by CV, then ObjVal),
-    fitness from that order, `selection` of the parents of round(generation_gap * size)
+    Per generation and subpopulation: ObjVal = decomposition(F, weights), stored on each individual
+    as "objval" (pymoo's WeightedSum; weights=None weighs every objective 1, with the terms of eq. (10)
+    as objectives the paper's ObjVal), a total order (feasible by ObjVal, then infeasible by CV, then
+    ObjVal), fitness from that order, `selection` of the parents of round(generation_gap * size)
     offspring (for an odd count one surplus child of the last mating is dropped), `crossover`,
     `mutation` (default: each bit flips with probability 1 / n_var), evaluation, `reinsertion`;
     `migration` after every `migration.interval` generations.
@@ -80,7 +81,8 @@ class MultiPopulationGA(Algorithm):
         generation_gap: float = 0.9,
         reinsertion=FitnessReinsertion(rate=1.0, n_elite=1),
         migration=Migration(interval=20, rate=0.2, topology="ring"),
-        scalarisation=WeightedSum(weights=None),
+        decomposition=WeightedSum(),
+        weights=None,
         archive=True,
         output=MultiPopulationGAOutput(),
         **kwargs,
@@ -89,6 +91,10 @@ class MultiPopulationGA(Algorithm):
         _check_count("subpopulation_size", subpopulation_size, 2)
         if not (np.isfinite(generation_gap) and generation_gap > 0):
             raise ValueError(f"generation_gap must be a positive number, got {generation_gap}")
+        if weights is not None:
+            weights = np.asarray(weights, dtype=float)
+            if weights.ndim != 1 or weights.size == 0 or not np.all(np.isfinite(weights)):
+                raise ValueError(f"weights must be a non-empty 1-D array of finite numbers, got {weights!r}")
         if archive is True:
             archive = NonDominatedArchive()
         elif archive is False:
@@ -107,7 +113,8 @@ class MultiPopulationGA(Algorithm):
         self.generation_gap = float(generation_gap)
         self.reinsertion = reinsertion
         self.migration = migration
-        self.scalarisation = scalarisation
+        self.decomposition = decomposition
+        self.weights = weights
         self.initialization = Initialization(sampling)
         self.n_offsprings = max(1, round_half_up(self.generation_gap * self.subpopulation_size))
         self.subpops: list[Population] = []
@@ -117,7 +124,8 @@ class MultiPopulationGA(Algorithm):
         return self.n_subpopulations * self.subpopulation_size
 
     def _setup(self, problem, **kwargs):
-        self.scalarisation.check(problem.n_obj)
+        if self.weights is not None and self.weights.size != problem.n_obj:
+            raise ValueError(f"weights has {self.weights.size} entries, the problem has n_obj = {problem.n_obj}")
         if isinstance(self.sampling, BinaryRandomSampling) and problem.vtype not in (bool, np.bool_):
             raise ValueError(
                 f"sampling=BinaryRandomSampling() needs a binary problem (vtype=bool), got vtype={problem.vtype!r}; "
@@ -169,7 +177,9 @@ class MultiPopulationGA(Algorithm):
         self._gather(infills)
 
     def _scalarise(self, pop):
-        pop.set("objval", self.scalarisation.do(pop.get("F")))
+        weights = np.ones(self.problem.n_obj) if self.weights is None else self.weights
+        # many_to_one: "auto" would read a single infill's F as one point against many weight vectors
+        pop.set("objval", self.decomposition.do(pop.get("F"), weights, _type="many_to_one"))
 
     def _gather(self, infills):
         for k, sub in enumerate(self.subpops):

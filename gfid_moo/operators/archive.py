@@ -1,42 +1,23 @@
-"""Archive of every mutually non-dominated solution evaluated (Pareto dominance on F)."""
+"""Archive of every mutually non-dominated solution evaluated: pymoo's MultiObjectiveArchive, unbounded."""
 from __future__ import annotations
 
-import numpy as np
-from pymoo.core.population import Population
-from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+from pymoo.util.archive import MultiObjectiveArchive
 
 
-def non_dominated(pop) -> Population:
-    """The feasible non-dominated members of `pop`, one per distinct X; while none is
-    feasible, the least infeasible ones (as pymoo's MultiObjectiveArchive)."""
-    if len(pop) == 0:
-        return pop
-    feasible = pop.get("FEAS")[:, 0]
-    if feasible.any():
-        candidates = pop[feasible]
-        candidates = candidates[NonDominatedSorting().do(candidates.get("F"), only_non_dominated_front=True)]
-    else:
-        cv = pop.get("CV")[:, 0]
-        candidates = pop[cv == cv.min()]
-    seen, unique = set(), []
-    for ind in candidates:
-        key = tuple(np.asarray(ind.X).ravel().tolist())
-        if key not in seen:
-            seen.add(key)
-            unique.append(ind)
-    return Population(unique)
+class NonDominatedArchive(MultiObjectiveArchive):
+    """The feasible non-dominated solutions added so far, one per distinct X (by the archive's
+    `duplicate_elimination`); while none is feasible, the least infeasible. `add` returns the updated archive.
+
+    pymoo's, but unbounded (pymoo's truncates beyond 200 members at random) and picklable with its
+    settings (an ndarray subclass pickles without its attributes, so a checkpoint could not add to it)."""
+
+    def __new__(cls, individuals=(), max_size=None, truncate_size=None, **kwargs):
+        return super().__new__(cls, individuals=list(individuals), max_size=max_size, truncate_size=truncate_size,
+                               **kwargs)
+
+    def __reduce__(self):
+        return _rebuild, (type(self), list(self), dict(self.__dict__))
 
 
-class NonDominatedArchive(Population):
-    """Unbounded non-dominated archive; `add` returns the updated archive (pymoo's Archive protocol).
-
-    Solutions already in the archive (the same objects) are ignored, so adding a
-    generation twice costs little and changes nothing.
-    """
-
-    def add(self, sols) -> "NonDominatedArchive":
-        members = {id(ind) for ind in self}
-        new = [ind for ind in sols if id(ind) not in members]
-        if not new:
-            return self
-        return NonDominatedArchive(list(non_dominated(Population(list(self) + new))))
+def _rebuild(cls, individuals, settings):
+    return cls(individuals, **settings)

@@ -7,54 +7,74 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 from pymoo.core.callback import Callback
+from pymoo.core.decision_making import DecisionMaking
+from pymoo.core.duplicate import DefaultDuplicateElimination
+from pymoo.core.population import Population
 from pymoo.optimize import minimize
-from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 from gfid_moo.algorithms.factory import make_algorithm
 from gfid_moo.coding.gray_problem import GrayCodedProblem
 from gfid_moo.search.checkpoint import Checkpoint, CheckpointCallback
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel
+from gfid_moo.operators.archive import NonDominatedArchive
 from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem, relative_rms_percent
 
 
-def choose_solution(F: np.ndarray, rel_tol: float = 0.05) -> int:
-    """The simplest solution (fewest MFs + rules) whose error F[:, 0] is within rel_tol of the most precise
-    one; ties go to the lower error (the paper: under the required precision, prefer structure). Rows with
-    a non-finite error are never chosen."""
-    F = np.asarray(F, dtype=float)
-    if not (np.isfinite(rel_tol) and rel_tol >= 0):
-        raise ValueError(f"the tolerance must be a finite number >= 0, got {rel_tol}")
-    ok = np.isfinite(F).all(axis=1) if F.ndim == 2 and len(F) else np.zeros(0, bool)
-    if not ok.any():
-        raise ValueError("no solution with a finite error to choose from (are the data's torques finite and "
-                         "of a sensible size?)")
-    best = F[ok, 0].min()
-    within = ok & (F[:, 0] <= best * (1 + rel_tol) + 1e-12)
-    candidates = np.flatnonzero(within)
-    order = np.lexsort((F[candidates, 0], F[candidates, 1:].sum(axis=1)))
-    return int(candidates[order[0]])
+NO_FINITE_ERROR = ("no solution with a finite error to choose from (are the data's torques finite and of a "
+                   "sensible size?)")
+
+
+class SimplestWithinTolerance(DecisionMaking):
+    """pymoo decision making, `do(F)` -> index: the simplest solution (fewest MFs + rules, F[:, 1:]) whose error
+    F[:, 0] is within rel_tol of the most precise one; ties go to the lower error (the paper: under the required
+    precision, prefer structure). Rows with a non-finite error are never chosen; with none left, ValueError."""
+
+    def __init__(self, rel_tol: float = 0.05, **kwargs):
+        super().__init__(**kwargs)
+        if not (np.isfinite(rel_tol) and rel_tol >= 0):
+            raise ValueError(f"the tolerance must be a finite number >= 0, got {rel_tol}")
+        self.rel_tol = rel_tol
+
+    def do(self, F, *args, **kwargs) -> int:
+        F = np.asarray(F, dtype=float)
+        if F.ndim != 2 or not len(F):  # pymoo's do would return None for no point and read 1-D F as one point
+            raise ValueError(NO_FINITE_ERROR)
+        return super().do(F, *args, **kwargs)
+
+    def _do(self, F, **kwargs) -> int:
+        ok = np.isfinite(F).all(axis=1)
+        if not ok.any():
+            raise ValueError(NO_FINITE_ERROR)
+        best = F[ok, 0].min()
+        within = ok & (F[:, 0] <= best * (1 + self.rel_tol) + 1e-12)
+        candidates = np.flatnonzero(within)
+        order = np.lexsort((F[candidates, 0], F[candidates, 1:].sum(axis=1)))
+        return int(candidates[order[0]])
+
+
+def _objectives(pop) -> np.ndarray:
+    return pop.get("F")
 
 
 class ArchiveCallback(Callback):
-    """Keeps every non-dominated feasible (X, F) evaluated so far, and (n_eval, F of the front) per generation."""
+    """Keeps every non-dominated feasible (X, F) evaluated so far, in objective order, and (n_eval, F of the
+    front) per generation. Its own archive: pymoo adds to `algorithm.archive` only after the callbacks, and
+    here one member per objective vector (decision vectors that differ where the model does not look count once)."""
 
     def __init__(self):
         super().__init__()
+        one_per_objective_vector = DefaultDuplicateElimination(epsilon=0.0, func=_objectives)
+        self.archive = NonDominatedArchive(duplicate_elimination=one_per_objective_vector)
         self.X, self.F, self.history = None, None, []
 
     def notify(self, algorithm):
-        pop = algorithm.pop if algorithm.off is None else algorithm.off
-        X, F, cv = pop.get("X", "F", "CV")
-        feasible = cv[:, 0] <= 0
-        X, F = X[feasible], F[feasible]
-        if self.F is not None:
-            X, F = np.concatenate([self.X, X]), np.concatenate([self.F, F])
-        if len(F):
-            _, unique = np.unique(F, axis=0, return_index=True)
-            X, F = X[unique], F[unique]
-            front = NonDominatedSorting().do(F, only_non_dominated_front=True)
-            self.X, self.F = X[front], F[front]
+        self.archive = self.archive.add(algorithm.pop if algorithm.off is None else algorithm.off)
+        front = Population([ind for ind in self.archive if ind.feas])
+        if len(front):
+            X, F = front.get("X", "F")
+            order = np.lexsort(F.T[::-1])
+            self.X, self.F = X[order], F[order]
         self.history.append((algorithm.evaluator.n_eval, None if self.F is None else self.F.copy()))
 
 
@@ -132,7 +152,7 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
         raise ValueError(f"the evaluation budget must be an integer >= 1, got {n_evals!r}")
     if not (isinstance(pop_size, (int, np.integer)) and pop_size >= 2):
         raise ValueError(f"the population size must be an integer >= 2, got {pop_size!r}")
-    choose_solution(np.zeros((1, 3)), rel_tol)  # checks the tolerance before the work
+    decision = SimplestWithinTolerance(rel_tol)  # checks the tolerance before the work
     run_problem = problem
     if algorithm == "mpga" and problem.vtype is not bool:
         run_problem = GrayCodedProblem(problem, n_bits=problem.n_bits)
@@ -167,7 +187,7 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
     score = F[:, 0].copy()
     if on_validation:
         score = np.array([problem.error(tau, validation.tau) for tau in predicted["validation"]])
-    chosen = choose_solution(np.column_stack([score, F[:, 1:]]), rel_tol)
+    chosen = decision.do(np.column_stack([score, F[:, 1:]]))
     model = models[chosen] if final is None or not has_models else problem.model(X[chosen], final)
     model_test = None
     if has_models and test is not None and test.n_samples:
