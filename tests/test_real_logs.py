@@ -288,13 +288,20 @@ def test_problem_files_take_the_preparation_settings(tmp_path):
     ('[data]\nfiles = []\n', "p.toml: data.files must be a non-empty list"),
     ('[data]\nfile = "a.csv"\nfiles = ["a.csv"]\n', "p.toml: give data.file or data.files, not both"),
     ('[data]\nfile = "a.csv"\ntest_file = "a.csv"\ntest_window = [0.0, 1.0]\n', "p.toml: give data.test_file or"),
-    ('[data]\nrobot = "scara"\nlowpass_hz = 10\n', "p.toml: data.lowpass_hz prepares data files"),
 ])
 def test_bad_preparation_settings_in_a_problem_file_name_file_and_key(tmp_path, text, message):
     path = tmp_path / "p.toml"
     path.write_text(text)
     with pytest.raises(ProblemFileError, match=message):
         ProblemDefinition.from_toml(path)
+
+
+def test_preparation_settings_are_refused_only_when_the_robot_is_simulated(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text('[data]\nrobot = "scara"\nlowpass_hz = 10\n')
+    definition = ProblemDefinition.from_toml(path)  # a file for logs given to identify may set them
+    with pytest.raises(ProblemFileError, match="p.toml: data.lowpass_hz prepares data files"):
+        definition.build()
 
 
 def test_lsq_reads_raw_logs_with_the_preparation_options_and_says_what_it_did(tmp_path, capsys, scara):

@@ -191,10 +191,6 @@ class ProblemDefinition:
             options = self.log_options()
         except DataError as err:
             raise ProblemFileError(f"{self.source}: data.{err}") from None
-        changed = options.changed()
-        if changed and self.data_file is None and self.data_files is None:
-            raise ProblemFileError(f"{self.source}: data.{changed[0]} prepares data files (data.file, data.files), "
-                                   "not the simulated robot")
         if options.has_test_part and self.test_file is not None:
             raise ProblemFileError(f"{self.source}: give data.test_file or a test window "
                                    "(data.test_window, data.test_fraction), not both")
@@ -230,6 +226,10 @@ class ProblemDefinition:
         from gfid_moo.data.simulation import NoiseModel, random_test_path, simulate_pid
         from gfid_moo.robots import load_robot
 
+        changed = self.log_options().changed()
+        if changed:  # a problem file for logs given on the command line may set them
+            raise ProblemFileError(f"{self.source}: data.{changed[0]} prepares data files (data.file, data.files, "
+                                   "or files given to identify), not the simulated robot")
         robot = load_robot(self.robot)
         noise = NoiseModel() if self.noise else NoiseModel.none()
         data = simulate_pid(robot, n_samples=self.samples, seed=self.seed, noise=noise)
