@@ -5,6 +5,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -12,8 +13,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gfid_moo.study.analysis import (Normaliser, analyse, evals_to_target, hypervolume, paper_table_2, rank_tests,
-                                     write_tables)
+from gfid_moo.fuzzy import TSKLayout, TSKPopulation
+from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel
+from gfid_moo.greybox.model_file import model_to_dict
+from gfid_moo.greybox.structure import GreyBoxStructure, load_structure
+from gfid_moo.study.analysis import (Normaliser, analyse, evals_to_target, hypervolume, paper_table_2, paper_table_3,
+                                     rank_tests, write_tables)
+from gfid_moo.study.figures import membership_functions, write_figures
 from gfid_moo.study.definition import StudyDefinition, StudyFileError, load_study
 from gfid_moo.study.runner import RunConflictError, read_run, run_study, scan_runs
 
@@ -203,10 +209,48 @@ def test_a_greybox_study_writes_the_best_model_and_the_papers_tables(tmp_path):
     analysis = analyse(study, tmp_path / "out")
     write_tables(analysis, tmp_path / "out")
     assert (tmp_path / "out" / "tiny_model.json").exists() and (tmp_path / "out" / "tiny_tables_2_3.md").exists()
+    assert tmp_path / "out" / "tiny_mfs.png" in write_figures(analysis, tmp_path / "out")
     table = paper_table_2(analysis.problems["tiny"].best_run.record["model"])
     assert list(table.index) == [f"# MFs for q{j}" for j in range(1, 5)]
     assert table.loc[["# MFs for q1", "# MFs for q3"]].eq(0).all().all()
     assert analysis.runs.shape[0] == 4 and analysis.tests.shape[0] == 2
+
+
+def two_input_model() -> FuzzyGreyBoxModel:
+    """D11 an FLS of q2 and q4 (of 4 joints, q ranges [0, 2] and [10, 20]), 2 MFs each, every rule on."""
+    structure = load_structure("scara_paper", 4)
+    tsk = TSKLayout((2, 2), -np.ones(2), np.ones(2))
+    layout = FuzzyGreyBoxLayout(structure, (structure.index("D11"),), (1, 3), np.array([-100.0, 0.0, 5.0, 10.0]),
+                                np.array([100.0, 2.0, 6.0, 20.0]), tsk)
+    fls = TSKPopulation(tsk, np.array([[[0.5, -0.5], [1.0, -1.0]]]), np.array([[[0.25, 0.5], [0.3, 0.2]]]),
+                        np.ones((1, 2, 2), bool), np.ones((1, 4)), np.ones((1, 4, 3)))
+    return FuzzyGreyBoxModel(layout, np.zeros(structure.n_unknowns), fls, np.ones(1, bool))
+
+
+def velocity_input_model() -> FuzzyGreyBoxModel:
+    """The offset D1 an FLS of dq1 (range [-2, 2]), 2 MFs."""
+    structure = GreyBoxStructure.from_names(1, ["D11", "D1", "f1"])
+    tsk = TSKLayout((2,), -np.ones(1), np.ones(1))
+    layout = FuzzyGreyBoxLayout(structure, (1,), (0,), np.array([-1.0]), np.array([1.0]), tsk,
+                                candidate_inputs=((1,),), dq_lower=np.array([-2.0]), dq_upper=np.array([2.0]))
+    fls = TSKPopulation(tsk, np.array([[[-0.5, 0.5]]]), np.array([[[0.5, 0.25]]]), np.ones((1, 1, 2), bool),
+                        np.ones((1, 2)), np.ones((1, 2, 2)))
+    return FuzzyGreyBoxModel(layout, np.zeros(3), fls, np.ones(1, bool))
+
+
+def test_table_3_gives_the_mfs_in_the_units_of_their_own_input():
+    table = paper_table_3(model_to_dict(two_input_model())).set_index("entry")
+    assert table.loc["q2 MF1", ["centre_q", "spread_q"]].tolist() == pytest.approx([1.5, 0.25])
+    assert table.loc["q4 MF2", ["centre_q", "spread_q"]].tolist() == pytest.approx([10.0, 1.0])
+    table = paper_table_3(model_to_dict(velocity_input_model())).set_index("entry")
+    assert table.loc["dq1 MF2", ["centre_q", "spread_q"]].tolist() == pytest.approx([1.0, 0.5])
+
+
+@pytest.mark.parametrize("make", [two_input_model, velocity_input_model])
+def test_the_mf_figure_draws_any_model(tmp_path, make):
+    best_run = SimpleNamespace(name="run", record={"model": model_to_dict(make())})
+    analysis = SimpleNamespace(problem="p", best_run=best_run)
+    assert membership_functions(analysis, tmp_path / "mfs.png").stat().st_size > 0
 
 
 # ---- run files with valid keys but bad contents (issue 10, item 11) ------------------------------

@@ -13,6 +13,7 @@ from gfid_moo.fuzzy import (
     decode_premise,
     encode,
     evaluate,
+    memberships,
     normalised_strengths,
     structure_counts,
 )
@@ -150,6 +151,18 @@ def test_output_matches_rule_by_rule_reference(case):
         np.testing.assert_allclose(out.f[i], f_ref, rtol=1e-10, atol=1e-10)
         assert counts.n_rules[i] == n_active
         assert out.is_constant[i] == (n_active == 0)
+
+
+@FAST
+@given(populations())
+def test_memberships_are_the_gaussians_of_section_3_on_inputs_with_an_mf_on(case):
+    pop, x = case
+    lay = pop.layout
+    mu = memberships(pop, x)
+    for s_flat, (i, j) in enumerate((i, j) for i in range(lay.n_inputs) for j in range(lay.n_mfs[i])):
+        gaussian = np.exp(-(((x[:, i][None] - pop.centres[:, i, j, None]) / pop.spreads[:, i, j, None]) ** 2))
+        expected = np.where(pop.input_relevant[:, i, None], gaussian, 1.0)
+        np.testing.assert_allclose(mu[:, :, s_flat], expected, rtol=1e-12, atol=1e-300)
 
 
 # ---- normalisation -------------------------------------------------------------------------

@@ -1,7 +1,7 @@
 """First-order TSK fuzzy logic systems with Gaussian MFs, MF switches and rule weights (section 3)."""
 from .layout import GeneSlices, TSKLayout
 from .population import StructureCounts, TSKPopulation, decode, decode_premise, encode, structure_counts
-from .tsk import ConsequentBasis, Strengths, TSKOutput, consequent_basis, evaluate, normalised_strengths
+from .tsk import ConsequentBasis, Strengths, TSKOutput, consequent_basis, evaluate, memberships, normalised_strengths
 
 __all__ = [
     "ConsequentBasis",
@@ -16,6 +16,7 @@ __all__ = [
     "decode_premise",
     "encode",
     "evaluate",
+    "memberships",
     "normalised_strengths",
     "structure_counts",
 ]

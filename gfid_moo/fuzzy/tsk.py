@@ -55,12 +55,25 @@ def _check(pop, x) -> np.ndarray:
     return a
 
 
-def _premise(pop: TSKPopulation, x: np.ndarray, gradient: bool) -> _Premise:
+def _distances(pop: TSKPopulation, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x_i(s) - c_s (N, K, S) and 1 / sigma_s^2 (N, 1, S), the latter 0 on irrelevant inputs (mu = 1)."""
     lay = pop.layout
-    n_ind, n_smp = len(pop), len(x)
     on_relevant = pop.input_relevant[:, lay.mf_input]  # (N, S)
     inv_s2 = np.where(on_relevant, 1.0 / pop.spreads[:, lay.mf_mask] ** 2, 0.0)[:, None, :]
     dist = x[None, :, lay.mf_input] - pop.centres[:, lay.mf_mask][:, None, :]  # (N, K, S)
+    return dist, inv_s2
+
+
+def memberships(pop: TSKPopulation, x) -> np.ndarray:
+    """mu_s(x) = exp(-(x_i(s) - c_s)^2 / sigma_s^2) (N, K, S) of every MF s (flat, gene order: on or off;
+    1 on an input without an MF on) at x (K, n)."""
+    dist, inv_s2 = _distances(pop, _check(pop, x))
+    return np.exp(-dist * dist * inv_s2)
+
+
+def _premise(pop: TSKPopulation, x: np.ndarray, gradient: bool) -> _Premise:
+    lay = pop.layout
+    dist, inv_s2 = _distances(pop, x)
     log_mu = np.maximum(-dist * dist * inv_s2, _LOG_MU_MIN)  # irrelevant inputs: 0
     z = log_mu @ lay.rule_mf_indicator.T  # log w_l = sum_i log mu_{l(i)}(x_i), (N, K, M)
     active = pop.rule_active
@@ -128,8 +141,8 @@ def consequent_basis(pop: TSKPopulation, x, gradient: bool = True) -> Consequent
     dPhi/dx (N, K, M (n + 1), n), a transposed view (np.ascontiguousarray for C order).
 
     Column l (n + 1) + j is wbar_l x_j (x_0 = 1); columns of inactive rules and irrelevant
-    inputs are 0. For a fixed premise f is linear in the consequents (hybrid / ANFIS least
-    squares, NOTES "Fuzzy systems and least squares")."""
+    inputs are 0. For a fixed premise f is linear in the consequents (Takagi-Sugeno 1985; the
+    least-squares half of ANFIS's hybrid learning, Jang 1993)."""
     x = _check(pop, x)
     lay = pop.layout
     n_ind, n_smp, n = len(pop), len(x), lay.n_inputs

@@ -18,6 +18,8 @@ from pymoo.indicators.hv import HV
 from scipy import stats
 
 from gfid_moo.atomic import write_text_atomic
+from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout
+from gfid_moo.greybox.model_file import model_from_dict, save_model
 from gfid_moo.paper import PAPER_TABLE_2, PAPER_TABLE_3, PAPER_TEST_ERROR_PERCENT
 from gfid_moo.study.definition import StudyDefinition
 from gfid_moo.study.run_file import RunFileError, read_run, run_path, timing_path
@@ -321,11 +323,26 @@ def paper_table_2(model: dict) -> pd.DataFrame:
     return pd.DataFrame(columns, index=[f"# MFs for q{j}" for j in range(1, n_joints + 1)], dtype=int)
 
 
+def signal_range(layout: FuzzyGreyBoxLayout, signal: int) -> tuple[float, float]:
+    """The range of FLS input `signal` (an index into [q, dq], as layout.signals) that layout.normalise maps
+    onto x in [-1, 1]."""
+    p = layout.structure.n_joints
+    if signal < p:
+        return float(layout.q_lower[signal]), float(layout.q_upper[signal])
+    return float(layout.dq_lower[signal - p]), float(layout.dq_upper[signal - p])
+
+
+def mf_in_signal_units(layout: FuzzyGreyBoxLayout, signal: int, centre: float, spread: float) -> tuple[float, float]:
+    """(centre, spread) of an MF given in x, in the units of its input `signal` (q_j or dq_j)."""
+    lower, upper = signal_range(layout, signal)
+    half = (upper - lower) / 2
+    return lower + (centre + 1) * half, spread * half
+
+
 def paper_table_3(model: dict) -> pd.DataFrame:
     """Per FLS: its constant, MFs (centre, spread in x and in joint units) and rules (consequents in
     the function's units, D = constant + scale * sum_l wbar_l (bias + sum_i a_i x_i), and weights)."""
-    lower = dict(zip(model["inputs"]["joints"], model["inputs"]["q_lower"]))
-    upper = dict(zip(model["inputs"]["joints"], model["inputs"]["q_upper"]))
+    layout = model_from_dict(model).layout
     rows = []
     for name, entry in model["functions"].items():
         fls = entry["fls"]
@@ -333,11 +350,12 @@ def paper_table_3(model: dict) -> pd.DataFrame:
             continue
         scale = fls["scale"]
         rows.append({"function": name, "entry": "constant", "value": entry["constant"]})
+        c = layout.candidate_names.index(name)
         for mf in fls["mfs"]:
-            half = (upper[mf["input"]] - lower[mf["input"]]) / 2
+            signal = layout.signals(c)[layout.input_names(c).index(mf["input"])]
+            centre_q, spread_q = mf_in_signal_units(layout, signal, mf["centre"], mf["spread"])
             rows.append({"function": name, "entry": f"{mf['input']} MF{mf['mf']}", "centre_x": mf["centre"],
-                         "spread_x": mf["spread"], "centre_q": lower[mf["input"]] + (mf["centre"] + 1) * half,
-                         "spread_q": mf["spread"] * half})
+                         "spread_x": mf["spread"], "centre_q": centre_q, "spread_q": spread_q})
         for k, rule in enumerate(fls["rules"], 1):
             premise = " and ".join(f"{q} is MF{j}" for q, j in rule["if"].items()) or "always"
             then = " ".join([f"{scale * rule['then']['bias']:+.6g}"]
@@ -363,8 +381,6 @@ def _blank(frame: pd.DataFrame) -> pd.DataFrame:
 
 def write_tables(analysis: StudyAnalysis, out) -> list[Path]:
     """Tables into OUT; per problem with models also <problem>_model.json and the paper's Tables 2, 3."""
-    from gfid_moo.greybox.model_file import model_from_dict, save_model
-
     out = Path(out)
     written = []
     tables = {"runs": (analysis.runs, "Every run: final hypervolume, best error, evaluations to within 1% of "

@@ -9,7 +9,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from gfid_moo.atomic import atomic_path
-from gfid_moo.study.analysis import ProblemAnalysis, StudyAnalysis
+from gfid_moo.fuzzy import memberships
+from gfid_moo.greybox.model_file import model_from_dict
+from gfid_moo.study.analysis import ProblemAnalysis, StudyAnalysis, mf_in_signal_units, signal_range
 
 DPI = 120
 
@@ -101,39 +103,45 @@ def test_torques(pa: ProblemAnalysis, path) -> Path | None:
 
 
 def membership_functions(pa: ProblemAnalysis, path) -> Path | None:
-    """Per FLS (rows) and input (columns) of the best run's chosen model, its MFs in joint units q."""
+    """Per FLS (rows) and input (columns) of the best run's chosen model, its MFs in the input's units."""
     run = pa.best_run
     if run is None or run.record["model"] is None:
         return None
-    model = run.record["model"]
-    fls = {name: entry["fls"] for name, entry in model["functions"].items() if entry["fls"] is not None}
-    joints = model["inputs"]["joints"]
-    lower = dict(zip(joints, model["inputs"]["q_lower"]))
-    upper = dict(zip(joints, model["inputs"]["q_upper"]))
-    used = [q for q in joints if any(mf["input"] == q for f in fls.values() for mf in f["mfs"])]
-    if not fls or not used:
+    model = model_from_dict(run.record["model"], source=run.name)
+    layout, fls = model.layout, model.fls
+    rows = sorted(np.flatnonzero(model.fls_on), key=lambda c: layout.candidates[c])  # the structure's order
+    names = {}  # signal (index into [q, dq]) -> name, of every input with an MF on, in input order
+    for c in rows:
+        for i, signal in enumerate(layout.signals(c)):
+            if fls.mf_on[c, i].any():
+                names.setdefault(signal, layout.input_names(c)[i])
+    if not names:
         fig, ax = subplots(figsize=(6, 2))
         ax.text(0.5, 0.5, "the chosen model has no FLS: every function is a constant", ha="center", va="center")
         ax.set_axis_off()
         return save_figure(fig, path)
-    fig, axes = subplots(len(fls), len(used), figsize=(3.2 * len(used) + 0.5, 2.2 * len(fls) + 0.6),
-                             squeeze=False)
-    for row, (name, entry) in enumerate(fls.items()):
-        for col, q in enumerate(used):
+    fig, axes = subplots(len(rows), len(names), figsize=(3.2 * len(names) + 0.5, 2.2 * len(rows) + 0.6),
+                         squeeze=False)
+    for col, (signal, name) in enumerate(names.items()):
+        lower, upper = signal_range(layout, signal)
+        grid = np.linspace(lower, upper, 300)
+        x = layout.normalise(*_signals_along(layout, signal, grid))
+        for row, c in enumerate(rows):
             ax = axes[row, col]
-            half = (upper[q] - lower[q]) / 2
-            grid = np.linspace(lower[q], upper[q], 300)
-            x = 2 * (grid - lower[q]) / (upper[q] - lower[q]) - 1
-            for mf in (m for m in entry["mfs"] if m["input"] == q):
-                ax.plot(grid, np.exp(-((x - mf["centre"]) / mf["spread"]) ** 2), label=f"MF{mf['mf']}")
-                ax.axvline(lower[q] + (mf["centre"] + 1) * half, color="0.7", lw=0.6)
-            ax.set_xlim(lower[q], upper[q])
+            if signal in layout.signals(c):
+                i = layout.signals(c).index(signal)
+                mu = memberships(fls[int(c)], x if x.ndim == 2 else x[c])[0]
+                for k in np.flatnonzero(fls.mf_on[c, i]):
+                    ax.plot(grid, mu[:, layout.tsk.mf_flat_index[i, k]], label=f"MF{k + 1}")
+                    centre, _ = mf_in_signal_units(layout, signal, fls.centres[c, i, k], fls.spreads[c, i, k])
+                    ax.axvline(centre, color="0.7", lw=0.6)
+            ax.set_xlim(lower, upper)
             ax.set_ylim(-0.05, 1.05)
             ax.grid(alpha=0.3)
-            if row == len(fls) - 1:
-                ax.set_xlabel(f"{q} [joint units]")
+            if row == len(rows) - 1:
+                ax.set_xlabel(f"{name} [joint units{'/s' if name.startswith('dq') else ''}]")
             if col == 0:
-                ax.set_ylabel(f"{name}: mu")
+                ax.set_ylabel(f"{layout.candidate_names[c]}: mu")
             if ax.lines:
                 ax.legend(fontsize=7)
             else:
@@ -141,6 +149,15 @@ def membership_functions(pa: ProblemAnalysis, path) -> Path | None:
     fig.suptitle(f"{pa.problem}: membership functions of the chosen model ({run.name})")
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def _signals_along(layout, signal: int, values: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """(q, dq) (K, p) sweeping input `signal` (an index into [q, dq]) through `values`, the rest at their lower end."""
+    p = layout.structure.n_joints
+    q = np.tile(layout.q_lower, (len(values), 1))
+    dq = None if layout.dq_lower is None else np.tile(layout.dq_lower, (len(values), 1))
+    (q if signal < p else dq)[:, signal % p] = values
+    return q, dq
 
 
 def write_figures(analysis: StudyAnalysis, out) -> list[Path]:
