@@ -59,10 +59,6 @@ class JointData:
         return self.q.shape[1]
 
     @property
-    def dt_s(self) -> float:
-        return float(self.t_s[1] - self.t_s[0]) if self.n_samples > 1 else float("nan")
-
-    @property
     def n_segments(self) -> int:
         return 1 if self.segment is None else len(np.unique(self.segment))
 

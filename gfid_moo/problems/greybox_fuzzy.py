@@ -42,6 +42,16 @@ class Decoded(NamedTuple):
     fls_on: np.ndarray  # (N, n_candidates) bool
 
 
+class Torques(NamedTuple):
+    """What a population predicts on a workspace; the fitted parts are None when consequents are evolved."""
+
+    tau: np.ndarray  # (N, K, p): leave-one-sample-out in lsq mode with error_estimate = "loo"
+    used: np.ndarray  # (N, n_candidates) bool: FLSs in use
+    n_columns: np.ndarray | None = None  # (N,) columns fitted (lsq)
+    constants: np.ndarray | None = None  # (N, n) fitted constants (lsq)
+    consequents: np.ndarray | None = None  # (N n_candidates, M, n_inputs + 1) fitted consequents (lsq)
+
+
 class GreyBoxFuzzyProblem(Problem):
     """Objectives: the error (sum_j Err_j, eq. 11, or the relative RMS in percent summed over
     joints), NofMFs / maxNofMFs and NofRules / maxNofRules of eq. (10); `objval` is eq. (10).
@@ -136,17 +146,16 @@ class GreyBoxFuzzyProblem(Problem):
         tsk = self.layout.tsk
         return mfs / (n_c * tsk.max_n_mfs), rules / (n_c * tsk.max_n_rules)  # eq. (10) ratios
 
-    def torques(self, decoded: Decoded, ws: Workspace):
-        """(tau (N, K, p), used (N, n_c), n_columns (N,) or None, fitted (constants, consequents) or None)."""
+    def torques(self, decoded: Decoded, ws: Workspace) -> Torques:
         n_ind = decoded.fls_on.shape[0]
         if self.consequents == "evolve":
             tau = predict_population(self.layout, np.broadcast_to(self.constants, (n_ind, len(self.constants))),
                                      decoded.fls, decoded.fls_on, ws)
             used = decoded.fls_on & ~decoded.fls.is_constant.reshape(decoded.fls_on.shape)
-            return tau, used, None, None
+            return Torques(tau, used)
         fitted = self.fit.fit(self.layout, decoded.fls, decoded.fls_on, ws, self.max_columns, self.chunk_samples)
         tau = fitted.tau_loo if self.error_estimate == "loo" else fitted.tau
-        return tau, fitted.used, fitted.n_columns, (fitted.constants, fitted.consequents)
+        return Torques(tau, fitted.used, fitted.n_columns, fitted.constants, fitted.consequents)
 
     def error(self, tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
         if self.error_measure == "paper":
@@ -166,12 +175,12 @@ class GreyBoxFuzzyProblem(Problem):
 
     def _evaluate_chunk(self, X) -> tuple[np.ndarray, np.ndarray | None]:
         decoded = self.decode(X)
-        tau, used, n_active, _ = self.torques(decoded, self.workspace)
-        mfs, rules = self._structure(decoded, used)
-        F = np.column_stack([self.error(tau, self.workspace.tau), mfs, rules])
-        if n_active is None:
+        predicted = self.torques(decoded, self.workspace)
+        mfs, rules = self._structure(decoded, predicted.used)
+        F = np.column_stack([self.error(predicted.tau, self.workspace.tau), mfs, rules])
+        if predicted.n_columns is None:
             return F, None
-        return F, ((n_active - self.max_columns) / self.max_columns)[:, None]
+        return F, ((predicted.n_columns - self.max_columns) / self.max_columns)[:, None]
 
     @staticmethod
     def objval(F) -> np.ndarray:
@@ -186,13 +195,12 @@ class GreyBoxFuzzyProblem(Problem):
             fitted = self.fit.fit_streamed(self.layout, decoded.fls, decoded.fls_on, data)
             fls = decoded.fls.with_consequents(fitted.consequents)
             return FuzzyGreyBoxModel(self.layout, fitted.constants[0], fls, fitted.used[0])
-        _, used, _, fitted = self.torques(decoded, self.workspace)
+        predicted = self.torques(decoded, self.workspace)
         fls = decoded.fls
         constants = self.constants.copy()
-        if fitted is not None:
-            constants, consequents = fitted[0][0], fitted[1]
-            fls = fls.with_consequents(consequents)
-        return FuzzyGreyBoxModel(self.layout, constants, fls, used[0])
+        if predicted.constants is not None:
+            constants, fls = predicted.constants[0], fls.with_consequents(predicted.consequents)
+        return FuzzyGreyBoxModel(self.layout, constants, fls, predicted.used[0])
 
     def constant_model(self) -> FuzzyGreyBoxModel:
         """The constants-only model (every FLS off) this problem starts from."""
