@@ -172,7 +172,7 @@ def predict_population(layout: FuzzyGreyBoxLayout, constants: np.ndarray, fls: T
 class LeastSquaresFit:
     """Consequents and constants of N models with fixed premises by one least-squares solve each.
 
-    For a fixed premise tau is linear in all consequents and constants (Takagi-Sugeno; NOTES.md).
+    For a fixed premise tau is linear in all consequents and constants (Takagi-Sugeno 1985, ANFIS's LSQ step).
     An FLS replaces its constant (normalised strengths sum to one, so a separate constant would be
     collinear with the rule biases). Every column of unknown u is scaled by the norm of u's constant
     column, so the ridge penalises consequents alike: a rule with little support in the training

@@ -2,7 +2,7 @@
 
 The regressor is given in block form, ``blocks[l]`` = A_l of eq. (6), shape (K, p, n): K samples, p rows
 (one per joint), n unknowns. The reduction picks a small set M of blocks whose stacked matrix minA is well
-conditioned. The paper's weak spots are resolved as NOTES.md says:
+conditioned. Where the paper's text is weak (Step 4's stopping rule, unscaled columns), the code does this:
 
 * Columns are divided by their RMS over all K*p rows first (``scale_columns=True``): the condition number of
   the unscaled matrix is dominated by its largest column. ``cond_unscaled_`` reports the unscaled one too.

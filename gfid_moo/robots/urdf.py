@@ -1,7 +1,7 @@
 """Robots from URDF files: example-robot-data's arms and users' own files.
 
-example-robot-data 6.0.0 ships URDFs only (its Python loaders are not
-usable, see NOTES.md); the files are found under the cmeel prefix of the
+example-robot-data 6.0.0 ships URDFs only (`import example_robot_data` fails, and the
+example-robot-data-loaders package pins 5.0.0); the files are found under the cmeel prefix of the
 active environment and loaded with `pin.buildModelFromUrdf` (fixed base).
 
 URDFs carry no rotor inertia and Pinocchio ignores <dynamics damping>, so
