@@ -15,7 +15,7 @@ done
 if [ ${#quick[@]} -eq 0 ]; then
     python studies/preprocessing.py
 fi
-python studies/compare_algorithms.py studies/paper_study.toml "${quick[@]}"
+gfid-moo study studies/paper_study.toml "${quick[@]}"
 if [ ${#quick[@]} -eq 0 ]; then
     python studies/generalisation.py
 fi

@@ -25,8 +25,6 @@ from gfid_moo.study.runner import RunConflictError, read_run, run_study, scan_ru
 
 from conftest import tiny_problem
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 def write_study(folder: Path, text: str, name: str = "study.toml") -> Path:
     path = folder / name
@@ -157,8 +155,7 @@ def test_serial_and_dask_give_identical_run_files(tmp_path):
 def test_a_study_killed_part_way_keeps_finished_runs_and_completes_on_restart(tmp_path):
     path = write_study(tmp_path, ZDT_STUDY.format(seeds=3, n_evals=2000))
     out = tmp_path / "out"
-    command = [sys.executable, str(ROOT / "studies" / "compare_algorithms.py"), str(path), "--scheduler", "serial",
-               "--out", str(out)]
+    command = [sys.executable, "-m", "gfid_moo.cli", "study", str(path), "--scheduler", "serial", "--out", str(out)]
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
     process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 30

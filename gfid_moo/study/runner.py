@@ -347,7 +347,7 @@ def cmd_study(args) -> int:
 
 
 def add_study_arguments(parser) -> None:
-    """The arguments of `gfid-moo study` (for the CLI and studies/compare_algorithms.py)."""
+    """The arguments of `gfid-moo study`."""
     parser.add_argument("file", help="study file, e.g. studies/paper_study.toml")
     parser.add_argument("--scheduler", default="local",
                         help="serial | local (a LocalCluster of 2 single-threaded workers) | ADDRESS of a Dask scheduler")
