@@ -113,15 +113,17 @@ def solve_blocks(blocks: np.ndarray, targets: np.ndarray, scale_columns: bool = 
 
 def fit_constants(
     structure: GreyBoxStructure, data: JointData, scale_columns: bool = True, rcond: float = 1e-10,
+    blocks: np.ndarray | None = None,
 ) -> ConstantModel:
-    """The constant model of section 4 by eqs. (7)-(9), with the condition number of eq. (8)."""
+    """The constant model of section 4 by eqs. (7)-(9), with the condition number of eq. (8); `blocks`:
+    regressor_blocks(structure, data) when the caller has them already."""
     if data.n_samples * data.n_joints < structure.n_unknowns:
         raise DataError(
             f"{data.source}: {data.n_samples} samples x {data.n_joints} joints give fewer equations than the "
             f"{structure.n_unknowns} unknowns of structure {structure.label!r}"
         )
     constant = structure.constant_indices  # FLS-only unknowns are zero in the constant model
-    blocks = regressor_blocks(structure, data)[:, :, constant]
+    blocks = (regressor_blocks(structure, data) if blocks is None else blocks)[:, :, constant]
     solution = solve_blocks(blocks, data.tau, scale_columns, rcond)
     if solution.rank < len(constant):
         null = np.abs(solution.right_vectors[solution.rank:]).max(axis=0)

@@ -259,7 +259,7 @@ class ProblemDefinition:
         refit = fit if self.fit_set == "reduced" else training
         labelled = data.subset(np.union1d(split.training, split.validation))
         final = fit if self.fit_set == "reduced" else labelled
-        constants = fit_constants(structure, refit)
+        constants = fit_constants(structure, refit, blocks=training_blocks if refit is training else None)
         layout = self._layout(structure, data, training, constants, training_blocks)
         max_columns = self._column_limit(structure, fit.n_samples, fit.n_joints)
         problem = GreyBoxFuzzyProblem(
