@@ -218,8 +218,12 @@ def cmd_baseline(args) -> int:
     from gfid_moo.identification.least_squares import fit_constants, relative_rms_error
 
     out = check_output_dir(args.out) if args.out else None
-    data = read_joint_data(args.data)
-    test = read_joint_data(args.test, n_joints=data.n_joints) if args.test else None
+    data, test = read_data_arguments(args)
+    if args.test is not None:
+        if test is not None:
+            raise ValueError("give --test or a test window (--test-window, --test-fraction), not both")
+        options = LogOptions(**{**data_arguments(args), "test_window": None, "test_fraction": None})
+        test = read_joint_data(args.test, n_joints=data.n_joints, options=options)
     structure = load_structure("rigid_body", data.n_joints, args.urdf, _friction_terms(args.friction))
     model = fit_constants(structure, data)
     errors = {"training": 100 * relative_rms_error(model.predict(data), data.tau)}
@@ -232,7 +236,7 @@ def cmd_baseline(args) -> int:
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         save_model(constant_model(structure, model.x_, data.q.min(axis=0), data.q.max(axis=0)), out / "model.json",
-                   meta={"command": "baseline", "data": str(args.data), **summary})
+                   meta={"command": "baseline", "data": ", ".join(args.data), **summary})
         write_text_atomic(out / "baseline.json", _json(summary) + "\n")
     if args.json:
         print(_json(summary))
@@ -475,12 +479,13 @@ def build_parser() -> argparse.ArgumentParser:
             command.add_argument("--tol", type=float, default=DEFAULT_TOL, help="singular-value change tolerance")
             command.add_argument("--out", default=None, help="write the selected samples to this data file")
     baseline = sub.add_parser("baseline", help="the classical fit: URDF base parameters + friction by least squares")
-    baseline.add_argument("data", help="training data file (.csv or .parquet)")
+    baseline.add_argument("data", nargs="+", help="training data file(s) (.csv or .parquet), one experiment each")
     baseline.add_argument("--urdf", required=True, help="robot name (e.g. panda) or URDF file")
     baseline.add_argument("--friction", default="viscous,coulomb,offset", help="friction terms, comma separated")
     baseline.add_argument("--test", default=None, help="test data file (kept apart)")
     baseline.add_argument("--out", default=None, help="output folder: baseline.json and model.json (for predict)")
     baseline.add_argument("--json", action="store_true", help="print one JSON object")
+    add_data_arguments(baseline)
     baseline.set_defaults(run=cmd_baseline)
 
     identify = sub.add_parser("identify", help="evolve the fuzzy grey-box model (section 5)")

@@ -18,6 +18,7 @@ from gfid_moo.greybox.regressor import gradient_multipliers, multipliers
 from gfid_moo.greybox.structure import CONSTANT_KINDS, GreyBoxStructure
 
 CHUNK_SAMPLES = 4096
+VELOCITY_KNEE = 0.05  # of the largest |dq|: below it the velocity scale is linear, above logarithmic
 RIDGE_FLOOR = 1e-14  # relative to a unit-scaled column's squared norm: keeps the normal equations solvable
 
 
@@ -87,9 +88,16 @@ class FuzzyGreyBoxLayout:
         signal = q if dq is None else np.concatenate([q, dq], axis=1)
 
         def scaled(joints):
+            joints = np.asarray(joints)
             x = 2.0 * (signal[:, joints] - lower[joints]) / (upper[joints] - lower[joints]) - 1.0
-            velocity = np.asarray(joints) >= self.structure.n_joints  # held at the edge beyond the data's speeds
-            return np.where(velocity, np.clip(x, -1.0, 1.0), x)
+            velocity = joints >= self.structure.n_joints
+            if not velocity.any():
+                return x
+            # velocities: asinh scale about 0, fine where friction changes fastest; held at the data's edge
+            top = np.maximum(np.abs(lower[joints]), np.abs(upper[joints]))
+            knee = VELOCITY_KNEE * top
+            x_v = np.clip(np.arcsinh(signal[:, joints] / knee) / np.arcsinh(1.0 / VELOCITY_KNEE), -1.0, 1.0)
+            return np.where(velocity, x_v, x)
 
         if self.candidate_inputs is None:
             return scaled(list(self.input_joints))

@@ -8,7 +8,8 @@ MFs (neighbours cross at 0.5) and every rule weight 1; its consequents, when the
 so the FLS starts at its constant (section 5: FLSs and constants evolve together). The centres and
 spreads are jittered, and genes that the structure leaves unused stay uniformly random. `GridSampling`
 mixes such individuals with uniformly random ones: on the SCARA (3,000 evaluations, seeds 0-2) the mix
-found the model every time, grid individuals alone once in three.
+found the model every time, grid individuals alone once in three. Individual 0 is the constants-only model,
+individual 1 the full grid (every candidate, every MF): the two ends of the front.
 """
 from __future__ import annotations
 
@@ -61,7 +62,33 @@ def grid_genes(problem, n_samples: int, random_state: np.random.Generator) -> np
                     fls[base] = np.clip(centres[j], tsk.input_lower[inp], tsk.input_upper[inp])
                     fls[base + 1] = np.clip(spreads[j], spread_bounds[0][inp], spread_bounds[1][inp])
                     fls[base + 2] = tsk.switch_bounds[1] * random_state.uniform(0.1, 1.0)
+    if n_samples > 1:  # individual 1: the other end of the front, every candidate on, every MF of every input
+        per_fls[1] = full_grid(problem, per_fls[1])
     return per_fls.reshape(n_samples, -1)
+
+
+def full_grid(problem, genes: np.ndarray) -> np.ndarray:
+    """(n_candidates, genes per FLS): every candidate an FLS with evenly spaced MFs (crossing at 0.5) on every
+    input, all on, rule weights 1, consequents 0; `genes` gives the shape and the unused genes."""
+    tsk = problem.layout.tsk
+    offset = 1 if problem.fls_switch else 0
+    genes = genes.copy()
+    if problem.fls_switch:
+        genes[:, 0] = problem.gene_upper[0]
+    mf_start = np.concatenate([[0], np.cumsum(tsk.n_mfs)[:-1]])
+    span = tsk.input_upper - tsk.input_lower
+    for inp, k in enumerate(tsk.n_mfs):
+        spacing = span[inp] / max(k - 1, 1)
+        centres = np.linspace(tsk.input_lower[inp], tsk.input_upper[inp], k) if k > 1 else \
+            np.array([0.5 * (tsk.input_lower[inp] + tsk.input_upper[inp])])
+        spread = np.clip(CROSSING * 0.5 * spacing, tsk.spread_min_frac * span[inp], tsk.spread_max_frac * span[inp])
+        for j in range(k):
+            base = offset + 3 * (mf_start[inp] + j)
+            genes[:, base], genes[:, base + 1], genes[:, base + 2] = centres[j], spread, tsk.switch_bounds[1]
+    weights = slice(offset + 3 * tsk.max_n_mfs, offset + 3 * tsk.max_n_mfs + tsk.n_rules)
+    genes[:, weights] = 1.0
+    genes[:, weights.stop:] = 0.0
+    return genes
 
 
 class GridSampling(Sampling):
