@@ -217,10 +217,21 @@ def test_grid_sampling_stays_in_bounds_repeats_with_its_seed_and_starts_from_the
     genes = grid_genes(problem, 30, np.random.default_rng(0))
     decoded = problem.decode(genes)
     assert not decoded.fls_on[0].any()  # individual 0: the constants-only model
-    used = decoded.fls_on[1:] & ~decoded.fls.is_constant.reshape(decoded.fls_on.shape)[1:]
+    used = decoded.fls_on[2:] & ~decoded.fls.is_constant.reshape(decoded.fls_on.shape)[2:]
     assert used.any()
-    relevant = decoded.fls.input_relevant.reshape(30, -1, problem.layout.tsk.n_inputs)[1:][used]
+    relevant = decoded.fls.input_relevant.reshape(30, -1, problem.layout.tsk.n_inputs)[2:][used]
     assert relevant.sum(axis=1).max() <= 2  # one or two inputs per grid FLS
+
+
+def test_grid_sampling_seeds_the_full_grid_as_individual_one():
+    from gfid_moo.operators.sampling import grid_genes
+
+    problem = _lsq_problem(uniform_data(60))
+    tsk = problem.layout.tsk
+    decoded = problem.decode(grid_genes(problem, 5, np.random.default_rng(0))[1:2])
+    assert decoded.fls_on.all()
+    assert decoded.fls.mf_on.sum(axis=(1, 2)).tolist() == [sum(tsk.n_mfs)] * len(problem.layout.candidates)
+    assert decoded.fls.rule_active.all()
 
 
 def test_a_fit_set_too_long_for_one_individual_is_fitted_in_sample_chunks_with_the_same_objectives(monkeypatch):

@@ -105,3 +105,14 @@ def test_own_inputs_refuse_candidates_that_are_not_offsets(tmp_path):
 def test_named_velocity_inputs_refuse_inertia_candidates(tmp_path):
     with pytest.raises(ProblemFileError, match="only offsets"):
         two_joint_problem(tmp_path, '["q1", "dq1"]').build()
+
+
+def test_velocity_scale_is_odd_monotone_and_fine_near_zero_speed():
+    data = friction_data()
+    layout = velocity_layout(data)
+    top = np.abs(np.concatenate([layout.dq_lower, layout.dq_upper])).max()
+    dq = np.linspace(-top, top, 201)[:, None]
+    x = layout.normalise(np.zeros_like(dq), dq)[0, :, 0]
+    assert np.all(np.diff(x) > 0) and abs(x[100]) < 1e-12 and np.allclose(x[::-1], -x)
+    assert x[-1] == 1.0 and x[0] == -1.0
+    assert x[np.searchsorted(dq[:, 0], 0.1 * top)] > 0.4  # a tenth of the top speed takes > 40 % of the scale
