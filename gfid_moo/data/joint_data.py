@@ -10,8 +10,20 @@ class DataError(ValueError):
     """Input data that cannot be used, with a message naming what is wrong."""
 
 
+class _Samples:
+    """K samples of p joints: t_s (K,), q (K, p)."""
+
+    @property
+    def n_samples(self) -> int:
+        return len(self.t_s)
+
+    @property
+    def n_joints(self) -> int:
+        return self.q.shape[1]
+
+
 @dataclass(frozen=True)
-class JointData:
+class JointData(_Samples):
     """K samples of a p-joint robot.
 
     t_s [s] (K,), q [rad | m] (K, p), dq, ddq, tau [N m | N] (K, p).
@@ -50,13 +62,6 @@ class JointData:
         if self.segment is not None and np.shape(self.segment) != (k,):
             raise DataError(f"{self.source}: segment must have shape ({k},), got {np.shape(self.segment)}")
 
-    @property
-    def n_samples(self) -> int:
-        return len(self.t_s)
-
-    @property
-    def n_joints(self) -> int:
-        return self.q.shape[1]
 
     @property
     def n_segments(self) -> int:
@@ -73,7 +78,7 @@ class JointData:
 
 
 @dataclass(frozen=True)
-class RawLog:
+class RawLog(_Samples):
     """A log as a logger writes it: t_s [s] (K,), q, dq, tau (K, p), unfiltered, no accelerations;
     t may be jittered and rows may repeat (gfid_moo.data.simulation.simulate_log)."""
 
@@ -84,10 +89,3 @@ class RawLog:
     source: str = "<memory>"
     meta: dict = field(default_factory=dict, compare=False)
 
-    @property
-    def n_samples(self) -> int:
-        return len(self.t_s)
-
-    @property
-    def n_joints(self) -> int:
-        return self.q.shape[1]
