@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job with embedded defaults: simulate -> Table 1 -> reduction -> baselines (results/preprocessing),
 # then identify with every algorithm and seed -> tables and figures (results/paper_study), then the
-# generalisation benchmark on robots drawn at random (results/generalisation; finished cases are kept).
+# generalisation benchmark on robots drawn at random (results/generalisation; finished cases are kept), then
+# raw logs of arms with nonlinear friction: classical fit against the fuzzy-augmented backbone (results/real_robots).
 # ./run.sh --quick runs only the short variant of the comparison study (results/paper_study_quick).
 source "$(dirname "$0")/venv.sh"
 cd "$root"
@@ -18,4 +19,5 @@ fi
 gfid-moo study studies/paper_study.toml "${quick[@]}"
 if [ ${#quick[@]} -eq 0 ]; then
     python studies/generalisation.py
+    python studies/real_robots.py
 fi
