@@ -248,3 +248,16 @@ def test_a_fit_set_too_long_for_one_individual_is_fitted_in_sample_chunks_with_t
     assert whole is None and chunk is not None and chunk < 300
     np.testing.assert_allclose(chunked["F"], at_once["F"], rtol=1e-9)
     np.testing.assert_array_equal(chunked["G"], at_once["G"])
+
+
+def test_grid_sampling_on_a_gray_coded_problem_gives_bit_strings_starting_from_the_constants():
+    from gfid_moo.algorithms.factory import make_algorithm
+    from gfid_moo.operators.sampling import GridSampling
+
+    problem = _lsq_problem(uniform_data(60), consequents="evolve", encoding="binary", n_bits=8, fls_switch=False)
+    X = GridSampling().do(problem, 20, random_state=np.random.default_rng(0)).get("X")
+    assert X.dtype == bool and X.shape == (20, problem.n_var)
+    decoded = problem.decode(X[:1])
+    assert not (decoded.fls_on & ~decoded.fls.is_constant.reshape(decoded.fls_on.shape)).any()  # the constants
+    for name in ("mpga", "nsga2"):
+        assert isinstance(make_algorithm(name, problem, pop_size=40).initialization.sampling, GridSampling)

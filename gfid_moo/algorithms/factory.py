@@ -29,21 +29,24 @@ def is_binary(problem) -> bool:
 
 def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: int = DEFAULT_SUBPOPULATIONS):
     """pymoo's MOEAs get binary operators on Gray-coded problems (two-point crossover 0.8, bit flips, the
-    paper's choice) and their own real-valued defaults otherwise, starting from `GridSampling` on
-    real-encoded grey-box problems; mpga is the paper's GA (binary only:
-    wrap real problems with GrayCodedProblem)."""
+    paper's choice) and their own real-valued defaults otherwise; every algorithm starts grey-box problems
+    from `GridSampling` (FLSs starting at their constants: section 5 evolves FLSs and constants together);
+    mpga is the paper's GA (binary only: wrap real problems with GrayCodedProblem)."""
     if name not in ALGORITHMS:
         raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {name!r}")
+    grey_box = hasattr(problem, "layout")
     if name == "mpga":
         if not is_binary(problem):
             raise ValueError("mpga evolves bit strings: use a binary encoding or wrap the problem in GrayCodedProblem")
         if pop_size % n_subpopulations:
             raise ValueError(f"pop_size {pop_size} must be a multiple of n_subpopulations {n_subpopulations}")
-        return MultiPopulationGA(n_subpopulations=n_subpopulations, subpopulation_size=pop_size // n_subpopulations)
+        sampling = GridSampling() if grey_box else BinaryRandomSampling()
+        return MultiPopulationGA(n_subpopulations=n_subpopulations, subpopulation_size=pop_size // n_subpopulations,
+                                 sampling=sampling)
     operators = {}
-    if hasattr(problem, "layout") and not is_binary(problem):
+    if grey_box and not is_binary(problem):
         operators = dict(sampling=GridSampling())
     if is_binary(problem):
-        operators = dict(sampling=BinaryRandomSampling(), crossover=TwoPointCrossover(prob=0.8),
-                         mutation=BitflipMutation(prob=1.0, prob_var=None))
+        operators = dict(sampling=GridSampling() if grey_box else BinaryRandomSampling(),
+                         crossover=TwoPointCrossover(prob=0.8), mutation=BitflipMutation(prob=1.0, prob_var=None))
     return _pymoo_moea(name)(pop_size=pop_size, eliminate_duplicates=True, **operators)

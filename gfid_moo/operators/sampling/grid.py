@@ -92,8 +92,9 @@ def full_grid(problem, genes: np.ndarray) -> np.ndarray:
 
 
 class GridSampling(Sampling):
-    """pymoo Sampling for real-encoded GreyBoxFuzzyProblems: `grid_genes` for all but `random_fraction`
-    of the individuals, which get uniformly random genes (diversity the grid lacks)."""
+    """pymoo Sampling for GreyBoxFuzzyProblems: `grid_genes` for all but `random_fraction` of the
+    individuals, which get uniformly random genes (diversity the grid lacks); on a Gray-coded problem
+    the genes are encoded to the nearest bit strings and the random ones are random bits."""
 
     def __init__(self, random_fraction: float = 0.5):
         super().__init__()
@@ -103,6 +104,9 @@ class GridSampling(Sampling):
 
     def _do(self, problem, n_samples, *args, random_state=None, **kwargs):
         n_random = int(round(self.random_fraction * n_samples))
+        grid = grid_genes(problem, n_samples - n_random, random_state)
+        if problem.codec is not None:
+            return np.concatenate([problem.codec.encode(grid), random_state.random((n_random, problem.n_var)) < 0.5])
         uniform = problem.gene_lower + (problem.gene_upper - problem.gene_lower) * random_state.random(
             (n_random, problem.n_var))
-        return np.concatenate([grid_genes(problem, n_samples - n_random, random_state), uniform])
+        return np.concatenate([grid, uniform])
