@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,6 +12,7 @@ from pymoo.core.decision_making import DecisionMaking
 from pymoo.core.duplicate import DefaultDuplicateElimination
 from pymoo.core.population import Population
 from pymoo.optimize import minimize
+from threadpoolctl import threadpool_limits
 
 from gfid_moo.algorithms.factory import make_algorithm
 from gfid_moo.coding.gray_problem import GrayCodedProblem
@@ -116,9 +118,18 @@ class Identification:
         return errors
 
 
-def predictions(models, parts: dict[str, JointData | None]) -> dict[str, list[np.ndarray]]:
+def parallel_map(function, items, n_threads: int = 1) -> list:
+    """[function(item) for item in items] on n_threads threads (one BLAS thread each; same results)."""
+    items = list(items)
+    if n_threads <= 1 or len(items) <= 1:
+        return [function(item) for item in items]
+    with threadpool_limits(limits=1), ThreadPoolExecutor(n_threads) as pool:
+        return list(pool.map(function, items))
+
+
+def predictions(models, parts: dict[str, JointData | None], n_threads: int = 1) -> dict[str, list[np.ndarray]]:
     """{part: tau (K, p) of every model} for every part that has samples."""
-    return {part: [m.predict(data) for m in models] for part, data in parts.items()
+    return {part: parallel_map(lambda m: m.predict(data), models, n_threads) for part, data in parts.items()
             if data is not None and data.n_samples > 0}
 
 
@@ -177,11 +188,12 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
         raise RuntimeError(f"{algorithm} found no feasible solution in {n_evals} evaluations")
     if run_problem is not problem:
         X = run_problem.decode(X)
-    models = [problem.model(x, refit) for x in X]
+    n_threads = getattr(problem, "n_threads", 1)
+    models = parallel_map(lambda x: problem.model(x, refit), X, n_threads)
     has_models = all(m is not None for m in models)
     parts = {"training": refit if refit is not None else getattr(problem, "training", None),
              "validation": validation, "test": test}
-    predicted = predictions(models, parts) if has_models else {}
+    predicted = predictions(models, parts, n_threads) if has_models else {}
     errors = member_errors(models, parts, predicted) if has_models else pd.DataFrame(index=range(len(X)))
     on_validation = "validation" in predicted
     score = F[:, 0].copy()
