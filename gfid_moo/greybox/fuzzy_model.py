@@ -353,9 +353,7 @@ class LeastSquaresFit:
         gram = rhs = design = None
         for rows in parts:
             design = self.columns(layout, premise, fls_on, ws.rows(rows), max_columns)
-            a_t = design.a.transpose(0, 2, 1)
-            gram = a_t @ design.a if gram is None else gram + a_t @ design.a
-            rhs = a_t @ ws.tau[rows].reshape(-1) if rhs is None else rhs + a_t @ ws.tau[rows].reshape(-1)
+            gram, rhs = _add_normal_equations(gram, rhs, design.a, ws.tau[rows].reshape(-1))
         active, scale = self._column_scale(design, np.einsum("kpu,kpu->u", ws.w, ws.w))
         inverse, coef_scaled = self._normal_solution(gram, rhs, active, scale)
         tau, tau_loo = np.empty((n_ind,) + ws.tau.shape), np.empty((n_ind,) + ws.tau.shape)
@@ -378,9 +376,7 @@ class LeastSquaresFit:
         for start in range(0, data.n_samples, chunk_samples):
             ws = Workspace.of(layout, data.subset(slice(start, start + chunk_samples)))
             design = self.columns(layout, premise, fls_on, ws)
-            a_t = design.a.transpose(0, 2, 1)
-            gram = a_t @ design.a if gram is None else gram + a_t @ design.a
-            rhs = a_t @ ws.tau.reshape(-1) if rhs is None else rhs + a_t @ ws.tau.reshape(-1)
+            gram, rhs = _add_normal_equations(gram, rhs, design.a, ws.tau.reshape(-1))
             unknown_norm2 += np.einsum("kpu,kpu->u", ws.w, ws.w)
         active, scale = self._column_scale(design, unknown_norm2)
         _, coef_scaled = self._normal_solution(gram, rhs, active, scale)
@@ -401,6 +397,12 @@ class LeastSquaresFit:
         consequents[rows, candidate[design.owner[rows, cols]], design.index[rows, cols]] = coef[rows, cols]
         consequents /= np.maximum(layout.output_scale, 1e-300)[None, :, None]
         return constants, consequents.reshape(n_ind * n_c, layout.tsk.n_rules, layout.tsk.n_inputs + 1)
+
+
+def _add_normal_equations(gram, rhs, a: np.ndarray, b: np.ndarray):
+    """(gram + A'A, rhs + A'b) for design matrices A (N, R, C) and targets b (R,); None starts the sums."""
+    a_t = a.transpose(0, 2, 1)
+    return (a_t @ a if gram is None else gram + a_t @ a), (a_t @ b if rhs is None else rhs + a_t @ b)
 
 
 def floats_per_individual(layout: FuzzyGreyBoxLayout, n_samples: int, max_columns: int) -> int:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from gfid_moo.data.joint_data import DataError, JointData
+from gfid_moo.greybox.rigid_body import joint_multiplier
 from gfid_moo.greybox.structure import GreyBoxStructure
 
 
@@ -28,12 +29,8 @@ def multipliers(structure: GreyBoxStructure, q: np.ndarray, dq: np.ndarray, ddq:
                 w[:, j[1], u] = ddq[:, j[0]]
         elif unknown.kind == "velocity":
             w[:, j[0], u] = dq[:, j[1]] * dq[:, j[2]]
-        elif unknown.kind == "gravity":
-            w[:, j[0], u] = 1.0
-        elif unknown.kind == "coulomb":
-            w[:, j[0], u] = np.sign(dq[:, j[0]])
-        elif unknown.kind == "friction":
-            w[:, j[0], u] = dq[:, j[0]]
+        elif unknown.kind in ("gravity", "coulomb", "friction"):
+            w[:, j[0], u] = joint_multiplier(unknown.kind, dq[:, j[0]])
     return w
 
 

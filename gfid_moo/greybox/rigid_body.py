@@ -65,6 +65,18 @@ def independent_columns(y: np.ndarray, rtol: float = BASE_RANK_RTOL, first: int 
     return np.sort(np.array(keep, dtype=int))
 
 
+def joint_multiplier(kind: str, dq_i: np.ndarray) -> np.ndarray:
+    """(K,): what a per-joint term of joint i multiplies in its own equation, from its speed dq_i (K,):
+    offset (gravity kind) 1, Coulomb sign(dq_i), viscous (friction kind) dq_i."""
+    if kind == "gravity":
+        return np.ones_like(dq_i)
+    if kind == "coulomb":
+        return np.sign(dq_i)
+    if kind == "friction":
+        return dq_i
+    raise ValueError(f"{kind!r} is not a per-joint term")
+
+
 @dataclass(frozen=True)
 class RigidBody:
     """The backbone: robot spec (name or URDF path) and its base columns (indices and names)."""

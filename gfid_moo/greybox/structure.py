@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gfid_moo.greybox.rigid_body import RigidBody, independent_columns
+from gfid_moo.greybox.rigid_body import RigidBody, independent_columns, joint_multiplier
 from gfid_moo.toml_file import read_toml
 
 KINDS = ("inertia", "velocity", "gravity", "friction", "coulomb", "rigid_body")
@@ -171,9 +171,8 @@ class GreyBoxStructure:
         q, dq, ddq = rigid_body.states()
         y = np.zeros((len(q), p, full.n_unknowns))
         y[:, :, :n_base] = rigid_body.multipliers(q, dq, ddq)
-        signal = {"gravity": np.ones_like(dq), "coulomb": np.sign(dq), "friction": dq}
         for u, unknown in enumerate(full.unknowns[n_base:], start=n_base):
-            y[:, unknown.joints[0], u] = signal[unknown.kind][:, unknown.joints[0]]
+            y[:, unknown.joints[0], u] = joint_multiplier(unknown.kind, dq[:, unknown.joints[0]])
         keep = independent_columns(y.reshape(-1, full.n_unknowns), first=n_base)  # e.g. a prismatic joint's gravity
         unknowns = tuple(full.unknowns[u] for u in keep)
         if residuals is None:

@@ -19,14 +19,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
-from scipy.linalg import qr, solve_triangular
+from scipy.linalg import solve_triangular
 
 from gfid_moo.data.joint_data import DataError, JointData
+from gfid_moo.greybox.rigid_body import independent_columns
 from gfid_moo.identification.least_squares import triangular_factor
+from gfid_moo.robots.regressor import (  # noqa: F401 (INERTIAL_NAMES: part of this module's API)
+    INERTIAL_NAMES, rigid_body_column_names, rigid_body_parameters, rigid_body_regressor,
+)
 from gfid_moo.robots.robot import Robot
 
-INERTIAL_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
 DEFAULT_RANK_RTOL = 1e-8
 DEFAULT_SELECTION_SAMPLES = 2000
 CHUNK_SAMPLES = 4096
@@ -34,15 +36,12 @@ CHUNK_SAMPLES = 4096
 
 def column_names(robot: Robot) -> list[str]:
     """Names of the full regressor's columns: body inertial parameters, then Jr_j, then f_j."""
-    bodies = robot.joint_names
-    names = [f"{b}.{n}" for b in bodies for n in INERTIAL_NAMES]
-    return names + [f"Jr_{b}" for b in bodies] + [f"f_{b}" for b in bodies]
+    return rigid_body_column_names(robot) + [f"f_{b}" for b in robot.joint_names]
 
 
 def true_parameters(robot: Robot) -> np.ndarray:
     """The full parameter vector theta of the robot's own model (same order as column_names)."""
-    inertial = [robot.model.inertias[j].toDynamicParameters() for j in range(1, robot.model.njoints)]
-    return np.concatenate(inertial + [robot.armature, robot.friction])
+    return np.concatenate([rigid_body_parameters(robot), robot.friction])
 
 
 def full_regressor(robot: Robot, q, dq, ddq) -> np.ndarray:
@@ -52,16 +51,9 @@ def full_regressor(robot: Robot, q, dq, ddq) -> np.ndarray:
     if p != robot.n_joints or dq.shape != q.shape or ddq.shape != q.shape:
         raise DataError(f"q, dq, ddq must have shape (K, {robot.n_joints}) for {robot.name!r}, "
                         f"got {q.shape}, {dq.shape}, {ddq.shape}")
-    model = robot.model
-    data = model.createData()
-    n_inertial = 10 * (model.njoints - 1)
-    y = np.zeros((k, p, n_inertial + 2 * p))
-    for i in range(k):
-        y[i, :, :n_inertial] = pin.computeJointTorqueRegressor(model, data, q[i], dq[i], ddq[i])
-    diagonal = np.arange(p)
-    y[:, diagonal, n_inertial + diagonal] = ddq
-    y[:, diagonal, n_inertial + p + diagonal] = dq
-    return y
+    viscous = np.zeros((k, p, p))
+    viscous[:, np.arange(p), np.arange(p)] = dq
+    return np.concatenate([rigid_body_regressor(robot, q, dq, ddq), viscous], axis=2)
 
 
 def base_columns(regressor: np.ndarray, rtol: float = DEFAULT_RANK_RTOL) -> np.ndarray:
@@ -71,14 +63,9 @@ def base_columns(regressor: np.ndarray, rtol: float = DEFAULT_RANK_RTOL) -> np.n
     |R_ii| > rtol * |R_00|.
     """
     a = regressor.reshape(-1, regressor.shape[-1])
-    norms = np.linalg.norm(a, axis=0)
-    nonzero = np.flatnonzero(norms > 0)
-    if len(nonzero) == 0:
+    if not np.any(a):
         raise DataError("the regressor is zero: the data do not excite any parameter")
-    _, r, pivots = qr(a[:, nonzero] / norms[nonzero], mode="economic", pivoting=True)
-    diag = np.abs(np.diag(r))
-    rank = int(np.sum(diag > rtol * diag[0]))
-    return np.sort(nonzero[pivots[:rank]])
+    return independent_columns(a, rtol)
 
 
 @dataclass(frozen=True, eq=False)
