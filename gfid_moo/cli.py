@@ -226,7 +226,7 @@ def cmd_baseline(args) -> int:
         test = read_joint_data(args.test, n_joints=data.n_joints, options=options)
     structure = load_structure("rigid_body", data.n_joints, args.urdf, _friction_terms(args.friction))
     model = fit_constants(structure, data)
-    errors = {"training": 100 * relative_rms_error(model.predict(data), data.tau)}
+    errors = {"training": 100 * model.residual_rms_ / np.sqrt(np.mean(data.tau ** 2, axis=0))}  # no second pass
     if test is not None:
         errors["test"] = 100 * relative_rms_error(model.predict(test), test.tau)
     summary = {"robot": args.urdf, "friction": args.friction, "n_base_parameters": len(structure.rigid_body.columns),
