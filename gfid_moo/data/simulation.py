@@ -165,13 +165,15 @@ def _check_samples(n_samples, minimum: int) -> int:
 
 
 def _run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarray, h_s: float,
-             ratio: int, n_warmup: int, progress, held=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+             ratio: int, n_warmup: int, progress, held=None,
+             feedforward=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Closed loop at the control rate; returns true q, dq and the logged torque at every ratio-th step.
 
     ref_q, ref_dq (n_steps, p) are the desired path minus the measurement noise, so the
     error e = ref_q - q is the one the controller sees. One explicit-midpoint step per
     control period with the torque held (zero-order hold); the robot's nonlinear friction
-    acts at both stages. `held` (n_steps, p), if given, receives the held torque u of every step.
+    acts at both stages. `held` (n_steps, p), if given, receives the held torque u of every step;
+    `feedforward` (n_steps, p) [N m | N], if given, is added to the PID's output of every step.
     """
     model = robot.model
     data = model.createData()
@@ -181,6 +183,8 @@ def _run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarra
     # Q = sum of past q (a state): u = C - K [q, dq, Q], C = (kp + ki_h) ref_q + kd ref_dq + ki_h R
     past_ref = np.cumsum(ref_q, axis=0) - ref_q
     c_all = (kp + ki_h) * ref_q + kd * ref_dq + ki_h * past_ref
+    if feedforward is not None:
+        c_all = c_all + feedforward
     k_state = np.hstack([np.diag(kp + ki_h), np.diag(kd), np.diag(ki_h)])
     k_net = k_state + np.hstack([np.zeros((p, p)), np.diag(robot.friction), np.zeros((p, p))])
     half = np.full(p, 0.5 * h_s)
