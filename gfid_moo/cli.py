@@ -426,6 +426,48 @@ def cmd_predict(args) -> int:
     return 0
 
 
+def cmd_control(args) -> int:
+    """Track a path the model was not trained on: the PID alone, with the model's feedforward, with the true model's."""
+    from gfid_moo.atomic import check_output_dir, write_text_atomic
+    from gfid_moo.control import CONTROL_RATE_HZ, TrackingTask, check_model, compare_controllers, tracking_path
+    from gfid_moo.control.report import summary, tracking_figure, tracking_table
+    from gfid_moo.data.files import write_table
+    from gfid_moo.data.simulation import NoiseModel
+    from gfid_moo.greybox.model_file import load_model
+    from gfid_moo.robots import load_robot
+
+    out = check_output_dir(args.out)
+    robot = load_robot(args.robot)
+    files = {"model": args.model, **({"constants": args.constants} if args.constants else {})}
+    models = {name: load_model(path) for name, path in files.items()}
+    for name, model in models.items():
+        check_model(model, robot, f"{files[name]} (--{name})" if name == "constants" else files[name])
+    noise = NoiseModel.none() if args.no_noise else NoiseModel()
+    task = TrackingTask(robot, tracking_path(robot, args.path, args.duration, args.seed), args.duration,
+                        noise=noise, seed=args.seed)
+    start = time.perf_counter()
+    runs = compare_controllers(task, models, Progress(f"control {robot.name}"))
+    seconds = time.perf_counter() - start
+    table = tracking_table(runs, task)
+    report = summary(runs, task, {"models": files, "path": {"kind": args.path, "seed": args.seed}})
+    out.mkdir(parents=True, exist_ok=True)
+    write_table(table, out / "tracking.csv")
+    write_text_atomic(out / "tracking.json", _json(report) + "\n")
+    tracking_figure(runs, task, out / "tracking.png")
+    if args.json:
+        print(_json(report))
+        return 0
+    kind = "noise-free" if noise.is_none else "the data generation's sensor noise"
+    print(f"{robot.name}: {args.path} path (seed {args.seed}), {args.duration:g} s at {CONTROL_RATE_HZ:g} Hz "
+          f"(zero-order hold, explicit midpoint), {kind}; {seconds:.1f} s")
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    for name, ratio in report["ratios"].items():
+        print(f"{name}: RMS error {ratio['worst_pid_over_model']:.3g}x below the PID alone, "
+              f"{ratio['worst_model_over_true']:.3g}x the true model's (worst joint)")
+    print(f"written to {out}: tracking.csv, tracking.json, tracking.png")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gfid-moo", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -514,6 +556,22 @@ def build_parser() -> argparse.ArgumentParser:
     predict.add_argument("data", help="joint data file with the model's joints (tau columns optional)")
     predict.add_argument("--out", required=True, help="PRED.csv or PRED.parquet (t, tau1..taup)")
     predict.set_defaults(run=cmd_predict)
+
+    control = sub.add_parser("control", help="track a path the model was not trained on: PID alone, with the "
+                                             "model's feedforward, with the true model's (1 kHz)")
+    control.add_argument("model", help="model.json written by identify, lsq --out or baseline --out")
+    control.add_argument("--robot", required=True, help="robot name or URDF file (the one the model is of)")
+    control.add_argument("--constants", default=None, help="a constants-only model file, compared beside")
+    control.add_argument("--path", choices=("test", "fourier"), default="test",
+                         help="test: the random test path of --seed (simulate --test-path); fourier: a fresh "
+                              "excitation path of --seed (default: test)")
+    control.add_argument("--seed", type=int, default=1, help="seed of the path and the sensor noise (default 1)")
+    control.add_argument("--duration", type=float, default=20.0, help="path length [s] (default 20)")
+    control.add_argument("--no-noise", action="store_true",
+                         help="noise-free sensors (default: the data generation's sensor noise on q and dq)")
+    control.add_argument("--out", required=True, help="output folder: tracking.csv, tracking.json, tracking.png")
+    control.add_argument("--json", action="store_true", help="print one JSON object")
+    control.set_defaults(run=cmd_control)
 
     from gfid_moo.study.runner import add_study_arguments, cmd_study
 
