@@ -20,4 +20,5 @@ gfid-moo study studies/paper_study.toml "${quick[@]}"
 if [ ${#quick[@]} -eq 0 ]; then
     python studies/generalisation.py
     python studies/real_robots.py
+    python studies/control.py
 fi

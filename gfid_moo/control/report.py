@@ -8,7 +8,7 @@ from matplotlib.figure import Figure
 from gfid_moo.atomic import atomic_path
 from gfid_moo.control.tracking import Tracking, TrackingTask
 
-ENVELOPE_S = 0.01  # the figure draws max |e| over windows of this length
+ENVELOPE_S = 0.1  # the figure draws max |e| over windows of this length
 BASELINE, REFERENCE = "pid", "true"
 
 
@@ -94,4 +94,4 @@ def tracking_figure(runs: list[Tracking], task: TrackingTask, path) -> None:
                  f"(max over {1000 * window / task.control_rate_hz:g} ms)", fontsize=10, x=0.02, ha="left")
     fig.tight_layout()
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
+        fig.savefig(tmp, dpi=100, format="png")

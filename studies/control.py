@@ -1,0 +1,156 @@
+"""Control study: is the identified model good for control? (issue 12)
+
+    python studies/control.py [--out results/control] [--evals 10000]
+
+Robots: the paper's SCARA (problems/scara.toml), example-robot-data's double pendulum and UR5 (6 joints)
+with their problem files; training data as the problem files make it (PID run, 55,000 samples, seed 0,
+sensor noise). Each is identified in its own process as studies/generalisation.py does (NSGA-II,
+population 100, seed 0) and kept in OUT/runs/NAME/ (model.json: the chosen model; constants.json: the
+problem's constants-only model; case.json); a case whose settings did not change is not run again.
+Then `gfid-moo control` tracks a 20 s random test path (the test stream of seed PATH_SEED, which no
+identification uses) at 1 kHz with the PID alone, with each model's feedforward and with the true
+model's: with the data generation's sensor noise (OUT/NAME/, the targets) and noise-free
+(OUT/NAME_noise_free/). Targets (worst joint's RMS tracking error): the chosen model at least
+TARGETS[name] times below the PID alone and within 2 times of the true model.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+ROBOTS = {"scara": "scara.toml", "double_pendulum": "double_pendulum.toml", "ur5": "ur5.toml"}
+TARGETS = {"scara": 10.0, "double_pendulum": 5.0}  # the PID alone's RMS error over the model's, at least
+WITHIN_TRUE = 2.0  # the model's RMS error over the true model's, at most
+PATH_SEED = 100
+DURATION_S = 20.0
+
+
+def settings(name: str, evals: int) -> dict:
+    text = (ROOT / "problems" / ROBOTS[name]).read_bytes()
+    return {"problem": ROBOTS[name], "robot": name, "evals": evals, "algorithm": "nsga2", "seed": 0,
+            "problem_digest": hashlib.sha256(text).hexdigest()[:16]}
+
+
+def identify_case(name: str, evals: int, folder: Path) -> None:
+    """Build, identify, write the chosen and the constants-only model (in this process)."""
+    from threadpoolctl import threadpool_limits
+
+    from gfid_moo.atomic import write_text_atomic
+    from gfid_moo.greybox.model_file import save_model
+    from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.search.identify import identify, member_errors
+
+    start = time.perf_counter()
+    definition = replace(ProblemDefinition.from_toml(ROOT / "problems" / ROBOTS[name]), label=name)
+    with threadpool_limits(1):
+        built = definition.build()
+        problem = built.problem
+        result = identify(problem, "nsga2", 0, evals, 100, refit=built.refit, validation=built.validation,
+                          test=built.test, final=built.final)
+        constants = problem.constant_model()
+        constants_test = member_errors([constants], {"test": built.test}).iloc[0].tolist()
+    case = {"settings": settings(name, evals), "fls": result.model.fls_names,
+            "chosen_test_percent": result.chosen_errors()["test"], "constants_test_percent": constants_test,
+            "seconds": round(time.perf_counter() - start, 1)}
+    save_model(result.model, folder / "model.json", meta={"study": "control", **case["settings"]})
+    save_model(constants, folder / "constants.json", meta={"study": "control", "constants_only": True,
+                                                           **case["settings"]})
+    write_text_atomic(folder / "case.json", json.dumps(case, indent=1) + "\n")  # last: the case is complete
+
+
+def control(name: str, runs: Path, out: Path, noise_free: bool) -> dict:
+    from gfid_moo.cli import main as gfid_moo
+
+    argv = ["control", str(runs / "model.json"), "--robot", name, "--constants", str(runs / "constants.json"),
+            "--path", "test", "--seed", str(PATH_SEED), "--duration", str(DURATION_S), "--out", str(out)]
+    if gfid_moo(argv + (["--no-noise"] if noise_free else [])) != 0:
+        raise SystemExit(f"control: gfid-moo {' '.join(argv)} failed")
+    return json.loads((out / "tracking.json").read_text())
+
+
+def rows(name: str, report: dict, noise: str) -> list[dict]:
+    out = []
+    for controller, figures in report["controllers"].items():
+        for j, unit in enumerate(report["units"]["error"]):
+            out.append({"robot": name, "noise": noise, "controller": controller, "joint": j + 1,
+                        "rms_error": figures["rms_error"][j], "max_error": figures["max_error"][j],
+                        "unit": unit, "rms_torque": figures["rms_torque"][j],
+                        "torque_unit": report["units"]["torque"][j]})
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, default=ROOT / "results" / "control")
+    parser.add_argument("--evals", type=int, default=10_000)
+    parser.add_argument("--case", default=None, help=argparse.SUPPRESS)  # identify one robot, in this process
+    args = parser.parse_args(argv)
+    from gfid_moo.atomic import write_text_atomic
+    from gfid_moo.study.analysis import write_frame
+
+    if args.case is not None:
+        identify_case(args.case, args.evals, args.out / "runs" / args.case)
+        return 0
+    start = time.perf_counter()
+    table, ratio_rows, summary = [], [], {"path": {"kind": "test", "seed": PATH_SEED, "duration_s": DURATION_S},
+                          "control_rate_hz": 1000.0, "evals": args.evals, "targets": {}, "robots": {}}
+    for i, name in enumerate(ROBOTS):
+        runs = args.out / "runs" / name
+        case_file = runs / "case.json"
+        if not (case_file.exists() and json.loads(case_file.read_text())["settings"] == settings(name, args.evals)):
+            print(f"[{time.strftime('%H:%M:%S')}] {i + 1}/{len(ROBOTS)} identify {name}", file=sys.stderr, flush=True)
+            done = subprocess.run([sys.executable, __file__, "--case", name, "--out", str(args.out),
+                                   "--evals", str(args.evals)])
+            if done.returncode != 0:
+                print(f"control: identification of {name} failed (status {done.returncode})", file=sys.stderr)
+                return 1
+        case = json.loads(case_file.read_text())
+        reports = {noise: control(name, runs, args.out / (name if noise == "sensor" else f"{name}_noise_free"),
+                                  noise == "noise-free") for noise in ("sensor", "noise-free")}
+        for noise, report in reports.items():
+            table += rows(name, report, noise)
+            for controller, ratio in report["ratios"].items():
+                targeted = name in TARGETS and controller == "model" and noise == "sensor"
+                ratio_rows.append({"robot": name, "noise": noise, "controller": controller,
+                                   "pid_over_model": ratio["worst_pid_over_model"],
+                                   "model_over_true": ratio["worst_model_over_true"],
+                                   "target_pid_over_model": TARGETS[name] if targeted else float("nan"),
+                                   "target_model_over_true": WITHIN_TRUE if targeted else float("nan")})
+        ratios = reports["sensor"]["ratios"]
+        entry = {"fls": case["fls"], "identification_seconds": case["seconds"],
+                 "chosen_test_percent": case["chosen_test_percent"],
+                 "constants_test_percent": case["constants_test_percent"],
+                 "ratios": {noise: report["ratios"] for noise, report in reports.items()}}
+        if name in TARGETS:
+            lower, near = ratios["model"]["worst_pid_over_model"], ratios["model"]["worst_model_over_true"]
+            entry["target"] = {"pid_over_model_at_least": TARGETS[name], "model_over_true_at_most": WITHIN_TRUE}
+            summary["targets"][name] = {"pid_over_model": bool(lower >= TARGETS[name]),
+                                        "within_true": bool(near <= WITHIN_TRUE)}
+        summary["robots"][name] = entry
+    frame = pd.DataFrame(table)
+    write_frame(frame, args.out / "tracking",
+                title=f"Tracking a 20 s test path at 1 kHz: per joint RMS and max |q - q_d|, RMS torque "
+                      f"({platform.machine()}, python {platform.python_version()})")
+    write_frame(pd.DataFrame(ratio_rows), args.out / "ratios",
+                title="Worst joint's RMS tracking error: the PID alone's over the model's (at least the target) "
+                      "and the model's over the true model's (at most the target)")
+    summary["targets_met"] = all(all(t.values()) for t in summary["targets"].values())
+    summary["seconds"] = round(time.perf_counter() - start, 1)
+    write_text_atomic(args.out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    print(pd.DataFrame(ratio_rows).to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+    print(json.dumps(summary["targets"], indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
