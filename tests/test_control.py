@@ -112,3 +112,10 @@ def test_control_errors_are_clear_and_write_nothing(scara_constants, tmp_path, c
 def test_control_refuses_an_unknown_path_kind(scara_constants, tmp_path):
     with pytest.raises(SystemExit):
         main(["control", str(scara_constants), "--robot", "scara", "--path", "spiral", "--out", str(tmp_path)])
+
+
+def test_a_model_named_like_a_reference_controller_is_refused(pendulum):
+    structure = load_structure("generic", 2)
+    model = constant_model(structure, np.ones(structure.n_unknowns), -np.ones(2), np.ones(2))
+    with pytest.raises(ControlError, match="name the models otherwise"):
+        compare_controllers(noise_free_task(pendulum, 1000.0), {"true": model})

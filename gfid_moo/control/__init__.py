@@ -1,4 +1,5 @@
-"""Using an identified model for control: tracking a path it was not trained on, against the PID alone and the true model."""
+"""Using an identified model for control: tracking a path it was not trained on, beside the PID alone and the true
+model."""
 from gfid_moo.control.tracking import (CONTROL_RATE_HZ, PATH_KINDS, ControlError, Tracking, TrackingTask, check_model,
                                        compare_controllers, model_feedforward, tracking_path, true_feedforward)
 

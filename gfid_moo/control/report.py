@@ -1,4 +1,5 @@
-"""What a tracking comparison reports: per-joint errors and torques, ratios against the PID and the true model, a figure."""
+"""What a tracking comparison reports: per-joint errors and torques, ratios against the PID alone and the true model,
+a figure."""
 from __future__ import annotations
 
 import numpy as np

@@ -19,7 +19,7 @@ import numpy as np
 from gfid_moo.data.excitation import FourierPath, excitation_path
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.data.simulation import (DEFAULT_BANDWIDTH_RAD_S, NOISE_STREAM, TEST_STREAM, WARMUP_S, NoiseModel,
-                                      PIDGains, _desired, _run_pid, pid_gains)
+                                      PIDGains, _check_friction_step, _desired, _run_pid, pid_gains)
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel
 from gfid_moo.robots.robot import Robot
 
@@ -159,6 +159,8 @@ class TrackingTask:
         q_noise = rng.standard_normal(q_des.shape) * q_std  # the same for every controller
         dq_noise = rng.standard_normal(q_des.shape) * dq_std
         gains = self.gains(q_des)
+        if robot.has_nonlinear_friction:
+            _check_friction_step(robot, gains, self.bandwidth_rad_s, h_s)
         tau_ff = None
         if feedforward is not None:
             tau_ff = np.asarray(feedforward(*self.path.evaluate(t_ctrl + 0.5 * h_s)), dtype=float)
@@ -175,6 +177,10 @@ class TrackingTask:
 
 def compare_controllers(task: TrackingTask, models: dict[str, FuzzyGreyBoxModel], progress=None) -> list[Tracking]:
     """The PID alone, the PID with each model's feedforward (by name), and with the true model's."""
+    taken = {"pid", "true"} & set(models)
+    if taken:
+        raise ControlError(f"the names {sorted(taken)} are the PID alone's and the true model's; "
+                           "name the models otherwise")
     feedforwards = {"pid": None}
     feedforwards.update({name: model_feedforward(model, task.robot, name) for name, model in models.items()})
     feedforwards["true"] = true_feedforward(task.robot)
