@@ -6,6 +6,8 @@ from pymoo.operators.mutation.bitflip import BitflipMutation
 from pymoo.operators.sampling.rnd import BinaryRandomSampling
 
 from gfid_moo.algorithms.multi_population_ga import DEFAULT_SUBPOPULATIONS, MultiPopulationGA
+from gfid_moo.coding.gray_problem import GrayCodedProblem
+from gfid_moo.operators.mutation import ExpressedBitflipMutation
 from gfid_moo.operators.sampling import GridSampling
 
 ALGORITHMS = ("mpga", "nsga2", "smsemoa", "agemoea2")
@@ -27,14 +29,23 @@ def is_binary(problem) -> bool:
     return problem.vtype is bool
 
 
+def bit_mutation(problem):
+    """The bit flips of a binary problem: the grey-box problem's `mutation` setting ("expressed": only bits that
+    change the model, `ExpressedBitflipMutation`), else every bit at 1 / n_var (the paper)."""
+    inner = problem.problem if isinstance(problem, GrayCodedProblem) else problem
+    if getattr(inner, "mutation", "bitflip") == "expressed":
+        return ExpressedBitflipMutation()
+    return BitflipMutation(prob=1.0, prob_var=None)
+
+
 def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: int = DEFAULT_SUBPOPULATIONS):
-    """pymoo's MOEAs get binary operators on Gray-coded problems (two-point crossover 0.8, bit flips, the
+    """pymoo's MOEAs get binary operators on Gray-coded problems (two-point crossover 0.8, `bit_mutation`, the
     paper's choice) and their own real-valued defaults otherwise; every algorithm starts grey-box problems
     from `GridSampling` (FLSs starting at their constants: section 5 evolves FLSs and constants together);
     mpga is the paper's GA (binary only: wrap real problems with GrayCodedProblem)."""
     if name not in ALGORITHMS:
         raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {name!r}")
-    grey_box = hasattr(problem, "layout")
+    grey_box = hasattr(problem.problem if isinstance(problem, GrayCodedProblem) else problem, "layout")
     if name == "mpga":
         if not is_binary(problem):
             raise ValueError("mpga evolves bit strings: use a binary encoding or wrap the problem in GrayCodedProblem")
@@ -42,11 +53,11 @@ def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: in
             raise ValueError(f"pop_size {pop_size} must be a multiple of n_subpopulations {n_subpopulations}")
         sampling = GridSampling() if grey_box else BinaryRandomSampling()
         return MultiPopulationGA(n_subpopulations=n_subpopulations, subpopulation_size=pop_size // n_subpopulations,
-                                 sampling=sampling)
+                                 sampling=sampling, mutation=bit_mutation(problem))
     operators = {}
     if grey_box and not is_binary(problem):
         operators = dict(sampling=GridSampling())
     if is_binary(problem):
         operators = dict(sampling=GridSampling() if grey_box else BinaryRandomSampling(),
-                         crossover=TwoPointCrossover(prob=0.8), mutation=BitflipMutation(prob=1.0, prob_var=None))
+                         crossover=TwoPointCrossover(prob=0.8), mutation=bit_mutation(problem))
     return _pymoo_moea(name)(pop_size=pop_size, eliminate_duplicates=True, **operators)

@@ -113,14 +113,19 @@ class TSKPopulation:
         return self.mf_on.any(axis=2)
 
     @cached_property
-    def rule_active(self) -> np.ndarray:
-        """(N, M) bool: weight > 0 and the rule's MF is on for every relevant input
-        (index 0 on irrelevant inputs); no rule is active without a relevant input."""
+    def rule_present(self) -> np.ndarray:
+        """(N, M) bool: the rule's MF is on for every relevant input (index 0 on irrelevant inputs),
+        whatever its weight; no rule is present without a relevant input."""
         grid = self.layout.rule_grid  # (M, n)
         on = self.mf_on[:, np.arange(self.layout.n_inputs)[None, :], grid]  # (N, M, n)
         rel = self.input_relevant[:, None, :]
         ok = np.where(rel, on, grid[None] == 0)
-        return ok.all(axis=2) & (self.rule_weight > 0) & self.input_relevant.any(axis=1)[:, None]
+        return ok.all(axis=2) & self.input_relevant.any(axis=1)[:, None]
+
+    @cached_property
+    def rule_active(self) -> np.ndarray:
+        """(N, M) bool: present (see `rule_present`) and weight > 0."""
+        return self.rule_present & (self.rule_weight > 0)
 
     @cached_property
     def is_constant(self) -> np.ndarray:

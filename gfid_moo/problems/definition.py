@@ -21,7 +21,7 @@ from gfid_moo.greybox.structure import (
 from gfid_moo.identification.least_squares import ConstantModel, fit_constants
 from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL, ReductionResult, reduce_training_set
 from gfid_moo.problems.greybox_fuzzy import (
-    CONSEQUENT_MODES, ENCODINGS, ERROR_ESTIMATES, ERROR_MEASURES, GreyBoxFuzzyProblem,
+    CONSEQUENT_MODES, ENCODINGS, ERROR_ESTIMATES, ERROR_MEASURES, MUTATIONS, GreyBoxFuzzyProblem,
 )
 from gfid_moo.toml_file import check_type, read_toml
 
@@ -106,6 +106,9 @@ class ProblemDefinition:
     fls_switch: bool = setting("fuzzy.fls_switch", True, bool)
     encoding: str = setting("encoding.type", "real", str, ENCODINGS)
     bits: int = setting("encoding.bits", 12, int)
+    mutation: str = setting("encoding.mutation", "expressed", str, MUTATIONS,
+                            doc="bit flips of Gray-coded searches: expressed = only bits that change the model; "
+                                "bitflip = every bit at 1 / n_var (the paper)")
     consequents: str = setting("identification.consequents", "lsq", str, CONSEQUENT_MODES)
     error: str = setting("identification.error", "relative_rms", str, ERROR_MEASURES)
     ridge: float = setting("identification.ridge", 1e-6, float)
@@ -264,7 +267,7 @@ class ProblemDefinition:
         max_columns = self._column_limit(structure, fit.n_samples, fit.n_joints)
         problem = GreyBoxFuzzyProblem(
             layout, fit, constants.x_, consequents=self.consequents, encoding=self.encoding,
-            n_bits=self.bits, fls_switch=self.fls_switch, error_measure=self.error, max_columns=max_columns,
+            n_bits=self.bits, mutation=self.mutation, fls_switch=self.fls_switch, error_measure=self.error, max_columns=max_columns,
             ridge=self.ridge, error_estimate=self.error_estimate, label=self.label,
         )
         return BuiltProblem(self, problem, data, training, validation, labelled, refit, final, test, constants,

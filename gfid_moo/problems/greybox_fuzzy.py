@@ -19,6 +19,7 @@ from gfid_moo.greybox.fuzzy_model import (
 
 CONSEQUENT_MODES = ("lsq", "evolve")
 ENCODINGS = ("binary", "real")
+MUTATIONS = ("expressed", "bitflip")
 ERROR_MEASURES = ("relative_rms", "paper")
 OBJECTIVES = ("error", "mfs", "rules")
 ERROR_ESTIMATES = ("loo", "fit")
@@ -60,6 +61,7 @@ class GreyBoxFuzzyProblem(Problem):
     least-squares constants; "lsq": the GA searches premise and structure only, and every
     individual's consequents and constants come from one least-squares solve (the torque is linear
     in them). encoding = "binary": Gray-coded bits (n_bits per gene); "real": the genes themselves.
+    `mutation` names the bit flips of Gray-coded searches (`gfid_moo.algorithms.factory`).
     With fls_switch, each candidate has one more gene in [-1, 1] (> 0: use the FLS); without it
     an FLS is only dropped when it has no active rule (the paper).
     In lsq mode the premise could buy a low training error by over-fitting the fit set, so the
@@ -73,12 +75,13 @@ class GreyBoxFuzzyProblem(Problem):
     """
 
     def __init__(self, layout: FuzzyGreyBoxLayout, training: JointData, constants, *,
-                 consequents: str = "lsq", encoding: str = "real", n_bits: int = 12,
+                 consequents: str = "lsq", encoding: str = "real", n_bits: int = 12, mutation: str = "expressed",
                  fls_switch: bool = True, error_measure: str = "relative_rms",
                  max_columns: int | None = None, ridge: float = 1e-6, error_estimate: str = "loo",
                  label: str = "greybox_fuzzy", n_threads: int | None = None):
         _choice("consequents", consequents, CONSEQUENT_MODES)
         _choice("encoding", encoding, ENCODINGS)
+        _choice("mutation", mutation, MUTATIONS)
         _choice("error_measure", error_measure, ERROR_MEASURES)
         _choice("error_estimate", error_estimate, ERROR_ESTIMATES)
         if max_columns is not None and max_columns < 1:
@@ -90,6 +93,7 @@ class GreyBoxFuzzyProblem(Problem):
             raise ValueError(f"constants must have shape ({layout.structure.n_unknowns},), got {constants.shape}")
         self.layout, self.training, self.constants = layout, training, constants
         self.consequents, self.encoding, self.fls_switch, self.n_bits = consequents, encoding, fls_switch, n_bits
+        self.mutation = mutation
         self.error_measure, self.error_estimate, self.label = error_measure, error_estimate, label
         self.workspace = Workspace.of(layout, training)
         self.fit = LeastSquaresFit(ridge=ridge)
@@ -130,7 +134,10 @@ class GreyBoxFuzzyProblem(Problem):
         return self.codec.decode(X) if self.codec is not None else np.clip(X.astype(float), self.xl, self.xu)
 
     def decode(self, X) -> Decoded:
-        g = self.genes(X)
+        return self.decode_genes(self.genes(X))
+
+    def decode_genes(self, g: np.ndarray) -> Decoded:
+        """The FLSs and switches of real genes (N, n_genes)."""
         n_ind, n_c = len(g), len(self.layout.candidates)
         per_fls = g.reshape(n_ind * n_c, -1)
         switch = per_fls[:, 0] > 0 if self.fls_switch else np.ones(n_ind * n_c, bool)

@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from pymoo.core.sampling import Sampling
 
+from gfid_moo.coding.gray_problem import GrayCodedProblem
+
 CROSSING = np.sqrt(1.0 / np.log(2.0))  # sigma / spacing at which neighbouring MFs cross at 0.5
 JITTER = 0.1  # of the spacing, on centres and spreads
 MAX_INPUTS = 2
@@ -93,8 +95,9 @@ def full_grid(problem, genes: np.ndarray) -> np.ndarray:
 
 class GridSampling(Sampling):
     """pymoo Sampling for GreyBoxFuzzyProblems: `grid_genes` for all but `random_fraction` of the
-    individuals, which get uniformly random genes (diversity the grid lacks); on a Gray-coded problem
-    the genes are encoded to the nearest bit strings and the random ones are random bits."""
+    individuals, which get uniformly random genes (diversity the grid lacks); on a Gray-coded problem (binary, or a
+    real one wrapped in GrayCodedProblem) the genes are encoded to the nearest bit strings and the random ones are
+    random bits."""
 
     def __init__(self, random_fraction: float = 0.5):
         super().__init__()
@@ -104,7 +107,8 @@ class GridSampling(Sampling):
 
     def _do(self, problem, n_samples, *args, random_state=None, **kwargs):
         n_random = int(round(self.random_fraction * n_samples))
-        grid = grid_genes(problem, n_samples - n_random, random_state)
+        grey_box = problem.problem if isinstance(problem, GrayCodedProblem) else problem
+        grid = grid_genes(grey_box, n_samples - n_random, random_state)
         if problem.codec is not None:
             return np.concatenate([problem.codec.encode(grid), random_state.random((n_random, problem.n_var)) < 0.5])
         uniform = problem.gene_lower + (problem.gene_upper - problem.gene_lower) * random_state.random(

@@ -1,0 +1,83 @@
+"""Bit flips where they change the model.
+
+The paper's chromosome codes every MF, rule weight and consequent of every candidate FLS, but a model uses
+few of them: the genes of switched-off MFs, of inactive rules and of FLSs not in use, and all but the most
+significant bit of a switch gene (its sign is all that is decoded), change nothing. On `scara_paper.toml`
+that is over 98 % of the 15,840 bits, so a flip of 1 / n_var per bit almost never reaches a consequent of an FLS in
+use. `ExpressedBitflipMutation` flips each *expressed* bit with probability flips / (expressed bits of the
+individual): the same bit-flip operator on the bits that matter. Unexpressed genes are still inherited, so an
+MF switched on later finds the values its lineage carried.
+"""
+from __future__ import annotations
+
+import numpy as np
+from pymoo.core.mutation import Mutation
+
+from gfid_moo.coding.gray_problem import GrayCodedProblem
+
+
+def _grey_box(problem):
+    inner = problem.problem if isinstance(problem, GrayCodedProblem) else problem
+    if not hasattr(inner, "layout") or getattr(problem, "codec", None) is None:
+        raise TypeError(f"expressed-bit mutation needs a Gray-coded grey-box problem, got {type(problem).__name__}")
+    return inner
+
+
+def expressed_genes(problem, genes: np.ndarray) -> np.ndarray:
+    """(N, n_genes) bool: genes of real gene vectors whose change can change the model."""
+    decoded = problem.decode_genes(genes)
+    pop, tsk = decoded.fls, problem.layout.tsk
+    n_ind, n_c = decoded.fls_on.shape
+    used = (decoded.fls_on & ~pop.is_constant.reshape(n_ind, n_c)).reshape(-1, 1)
+    mf_on = np.zeros((n_ind * n_c, tsk.max_n_mfs), bool)
+    mf_on[:, tsk.mf_flat_index[tsk.mf_mask]] = pop.mf_on[:, tsk.mf_mask]
+    mf = np.zeros((n_ind * n_c, tsk.max_n_mfs, 3), bool)
+    mf[:, :, 0] = mf[:, :, 1] = mf_on & used  # centre, spread of the MFs in use
+    mf[:, :, 2] = True  # every MF switch: MFs can be switched on and off
+    weights = pop.rule_present & decoded.fls_on.reshape(-1, 1)  # a weight can make an idle FLS active
+    parts = [mf.reshape(n_ind * n_c, -1), weights]
+    if problem.fls_switch:
+        parts.insert(0, np.ones((n_ind * n_c, 1), bool))
+    if problem.consequents == "evolve":
+        columns = np.concatenate([np.ones((n_ind * n_c, 1), bool), pop.input_relevant], axis=1)
+        parts.append((pop.rule_active[:, :, None] & columns[:, None, :] & used[:, :, None]).reshape(n_ind * n_c, -1))
+    return np.concatenate(parts, axis=1).reshape(n_ind, -1)
+
+
+def switch_genes(problem) -> np.ndarray:
+    """(n_genes,) bool: genes decoded by their sign alone (MF switches, FLS switches)."""
+    tsk = problem.layout.tsk
+    offset = 1 if problem.fls_switch else 0
+    per_fls = np.zeros(problem.n_genes // len(problem.layout.candidates), bool)
+    per_fls[offset + 2: offset + 3 * tsk.max_n_mfs: 3] = True
+    if problem.fls_switch:
+        per_fls[0] = True
+    return np.tile(per_fls, len(problem.layout.candidates))
+
+
+def expressed_bits(problem, X) -> np.ndarray:
+    """(N, n_var) bool: bits of Gray-coded chromosomes X whose flip can change the model (a switch gene's
+    sign is its most significant bit, the others are not expressed)."""
+    grey = _grey_box(problem)
+    X = np.atleast_2d(X)
+    genes = problem.decode(X) if grey is not problem else grey.genes(X)
+    n_bits = problem.codec.n_bits
+    bits = np.repeat(expressed_genes(grey, genes), n_bits, axis=1).reshape(len(X), -1, n_bits)
+    bits[:, switch_genes(grey), 1:] = False
+    return bits.reshape(len(X), -1)
+
+
+class ExpressedBitflipMutation(Mutation):
+    """Each expressed bit (see `expressed_bits`) flips with probability flips / (expressed bits of the
+    individual); for Gray-coded grey-box problems."""
+
+    def __init__(self, flips: float = 1.0, prob: float = 1.0):
+        super().__init__(prob=prob)
+        if not (np.isfinite(flips) and flips > 0):
+            raise ValueError(f"flips must be a positive number, got {flips!r}")
+        self.flips = float(flips)
+
+    def _do(self, problem, X, random_state=None, **kwargs):
+        expressed = expressed_bits(problem, X)
+        rate = self.flips / np.maximum(expressed.sum(axis=1, keepdims=True), 1)
+        return np.asarray(X, bool) ^ (expressed & (random_state.random(X.shape) < rate))
