@@ -2,11 +2,15 @@
 
     python studies/control.py [--out results/control] [--evals 10000]
 
-Robots: the paper's SCARA (problems/scara.toml), example-robot-data's double pendulum and UR5 (6 joints)
-with their problem files; training data as the problem files make it (PID run, 55,000 samples, seed 0,
-sensor noise). Each is identified in its own process as studies/generalisation.py does (NSGA-II,
-population 100, seed 0) and kept in OUT/runs/NAME/ (model.json: the chosen model; constants.json: the
-problem's constants-only model; case.json); a case whose settings did not change is not run again.
+Cases: the paper's SCARA twice, with problems/scara.toml (the Lagrangian structure with FLSs) and with
+problems/scara_backbone.toml (the rigid-body backbone of the nominal SCARA plus FLS terms), and
+example-robot-data's double pendulum and UR5 (6 joints) with their problem files; training data as the
+problem files make it (PID run, 55,000 samples, seed 0, sensor noise; both SCARA cases the same data).
+Each is identified in its own process as studies/generalisation.py does (NSGA-II, population 100, seed 0)
+and kept in OUT/runs/CASE/ (model.json: the chosen model; constants.json: the problem's constants-only
+model; case.json); a case whose settings did not change is not run again. "The chosen SCARA model" is the
+better identified of the two SCARA cases, by the worst joint's identification test error (the random test
+path of seed 1; the tracked path is another); the SCARA targets apply to it, and both are reported.
 Then `gfid-moo control` tracks a 20 s random test path (the test stream of seed PATH_SEED, which no
 identification uses) at 1 kHz with the PID alone, with each model's feedforward and with the true
 model's: with the data generation's sensor noise (OUT/NAME/, the targets) and noise-free
@@ -28,17 +32,29 @@ from pathlib import Path
 import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
-ROBOTS = {"scara": "scara.toml", "double_pendulum": "double_pendulum.toml", "ur5": "ur5.toml"}
-TARGETS = {"scara": 10.0, "double_pendulum": 5.0}  # the PID alone's RMS error over the model's, at least
+CASES = {"scara": ("scara", "scara.toml"), "scara_backbone": ("scara", "scara_backbone.toml"),
+         "double_pendulum": ("double_pendulum", "double_pendulum.toml"), "ur5": ("ur5", "ur5.toml")}  # robot, problem
+TARGETS = {"scara": 10.0, "double_pendulum": 5.0}  # per robot: the PID alone's RMS error over the model's, at least
 WITHIN_TRUE = 2.0  # the model's RMS error over the true model's, at most
 PATH_SEED = 100
 DURATION_S = 20.0
 
 
 def settings(name: str, evals: int) -> dict:
-    text = (ROOT / "problems" / ROBOTS[name]).read_bytes()
-    return {"problem": ROBOTS[name], "robot": name, "evals": evals, "algorithm": "nsga2", "seed": 0,
+    robot, problem = CASES[name]
+    text = (ROOT / "problems" / problem).read_bytes()
+    return {"problem": problem, "robot": robot, "evals": evals, "algorithm": "nsga2", "seed": 0,
             "problem_digest": hashlib.sha256(text).hexdigest()[:16]}
+
+
+def chosen_cases(cases: dict) -> dict[str, str]:
+    """Per robot, the case whose chosen model has the lowest worst-joint identification test error."""
+    best = {}
+    for name, case in cases.items():
+        robot = case["settings"]["robot"]
+        if robot not in best or max(case["chosen_test_percent"]) < max(cases[best[robot]]["chosen_test_percent"]):
+            best[robot] = name
+    return best
 
 
 def identify_case(name: str, evals: int, folder: Path) -> None:
@@ -51,7 +67,7 @@ def identify_case(name: str, evals: int, folder: Path) -> None:
     from gfid_moo.search.identify import identify, member_errors
 
     start = time.perf_counter()
-    definition = replace(ProblemDefinition.from_toml(ROOT / "problems" / ROBOTS[name]), label=name)
+    definition = replace(ProblemDefinition.from_toml(ROOT / "problems" / CASES[name][1]), label=name)
     with threadpool_limits(1):
         built = definition.build()
         problem = built.problem
@@ -71,7 +87,7 @@ def identify_case(name: str, evals: int, folder: Path) -> None:
 def control(name: str, runs: Path, out: Path, noise_free: bool) -> dict:
     from gfid_moo.cli import main as gfid_moo
 
-    argv = ["control", str(runs / "model.json"), "--robot", name, "--constants", str(runs / "constants.json"),
+    argv = ["control", str(runs / "model.json"), "--robot", CASES[name][0], "--constants", str(runs / "constants.json"),
             "--path", "test", "--seed", str(PATH_SEED), "--duration", str(DURATION_S), "--out", str(out)]
     if gfid_moo(argv + (["--no-noise"] if noise_free else [])) != 0:
         raise SystemExit(f"control: gfid-moo {' '.join(argv)} failed")
@@ -82,7 +98,7 @@ def rows(name: str, report: dict, noise: str) -> list[dict]:
     out = []
     for controller, figures in report["controllers"].items():
         for j, unit in enumerate(report["units"]["error"]):
-            out.append({"robot": name, "noise": noise, "controller": controller, "joint": j + 1,
+            out.append({"case": name, "robot": CASES[name][0], "noise": noise, "controller": controller, "joint": j + 1,
                         "rms_error": figures["rms_error"][j], "max_error": figures["max_error"][j],
                         "unit": unit, "rms_torque": figures["rms_torque"][j],
                         "torque_unit": report["units"]["torque"][j]})
@@ -93,7 +109,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "control")
     parser.add_argument("--evals", type=int, default=10_000)
-    parser.add_argument("--case", default=None, help=argparse.SUPPRESS)  # identify one robot, in this process
+    parser.add_argument("--case", default=None, help=argparse.SUPPRESS)  # identify one case, in this process
     args = parser.parse_args(argv)
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.study.analysis import write_frame
@@ -102,41 +118,48 @@ def main(argv=None) -> int:
         identify_case(args.case, args.evals, args.out / "runs" / args.case)
         return 0
     start = time.perf_counter()
-    table, ratio_rows, summary = [], [], {"path": {"kind": "test", "seed": PATH_SEED, "duration_s": DURATION_S},
-                          "control_rate_hz": 1000.0, "evals": args.evals, "targets": {}, "robots": {}}
-    for i, name in enumerate(ROBOTS):
-        runs = args.out / "runs" / name
-        case_file = runs / "case.json"
+    cases = {}
+    for i, name in enumerate(CASES):
+        case_file = args.out / "runs" / name / "case.json"
         if not (case_file.exists() and json.loads(case_file.read_text())["settings"] == settings(name, args.evals)):
-            print(f"[{time.strftime('%H:%M:%S')}] {i + 1}/{len(ROBOTS)} identify {name}", file=sys.stderr, flush=True)
+            print(f"[{time.strftime('%H:%M:%S')}] {i + 1}/{len(CASES)} identify {name}", file=sys.stderr, flush=True)
             done = subprocess.run([sys.executable, __file__, "--case", name, "--out", str(args.out),
                                    "--evals", str(args.evals)])
             if done.returncode != 0:
                 print(f"control: identification of {name} failed (status {done.returncode})", file=sys.stderr)
                 return 1
-        case = json.loads(case_file.read_text())
-        reports = {noise: control(name, runs, args.out / (name if noise == "sensor" else f"{name}_noise_free"),
-                                  noise == "noise-free") for noise in ("sensor", "noise-free")}
+        cases[name] = json.loads(case_file.read_text())
+    chosen = chosen_cases(cases)
+    table, ratio_rows = [], []
+    summary = {"path": {"kind": "test", "seed": PATH_SEED, "duration_s": DURATION_S}, "control_rate_hz": 1000.0,
+               "evals": args.evals, "chosen": chosen, "targets": {}, "cases": {}}
+    for name, case in cases.items():
+        robot = CASES[name][0]
+        reports = {noise: control(name, args.out / "runs" / name,
+                                  args.out / (name if noise == "sensor" else f"{name}_noise_free"), noise == "noise-free")
+                   for noise in ("sensor", "noise-free")}
+        targeted_case = robot in TARGETS and chosen[robot] == name
         for noise, report in reports.items():
             table += rows(name, report, noise)
             for controller, ratio in report["ratios"].items():
-                targeted = name in TARGETS and controller == "model" and noise == "sensor"
-                ratio_rows.append({"robot": name, "noise": noise, "controller": controller,
-                                   "pid_over_model": ratio["worst_pid_over_model"],
+                targeted = targeted_case and controller == "model" and noise == "sensor"
+                ratio_rows.append({"case": name, "robot": robot, "chosen": chosen[robot] == name, "noise": noise,
+                                   "controller": controller, "pid_over_model": ratio["worst_pid_over_model"],
                                    "model_over_true": ratio["worst_model_over_true"],
-                                   "target_pid_over_model": TARGETS[name] if targeted else float("nan"),
+                                   "target_pid_over_model": TARGETS[robot] if targeted else float("nan"),
                                    "target_model_over_true": WITHIN_TRUE if targeted else float("nan")})
         ratios = reports["sensor"]["ratios"]
-        entry = {"fls": case["fls"], "identification_seconds": case["seconds"],
+        entry = {"robot": robot, "problem": case["settings"]["problem"], "chosen": chosen[robot] == name,
+                 "fls": case["fls"], "identification_seconds": case["seconds"],
                  "chosen_test_percent": case["chosen_test_percent"],
                  "constants_test_percent": case["constants_test_percent"],
                  "ratios": {noise: report["ratios"] for noise, report in reports.items()}}
-        if name in TARGETS:
+        if targeted_case:
             lower, near = ratios["model"]["worst_pid_over_model"], ratios["model"]["worst_model_over_true"]
-            entry["target"] = {"pid_over_model_at_least": TARGETS[name], "model_over_true_at_most": WITHIN_TRUE}
-            summary["targets"][name] = {"pid_over_model": bool(lower >= TARGETS[name]),
-                                        "within_true": bool(near <= WITHIN_TRUE)}
-        summary["robots"][name] = entry
+            entry["target"] = {"pid_over_model_at_least": TARGETS[robot], "model_over_true_at_most": WITHIN_TRUE}
+            summary["targets"][robot] = {"case": name, "pid_over_model": bool(lower >= TARGETS[robot]),
+                                         "within_true": bool(near <= WITHIN_TRUE)}
+        summary["cases"][name] = entry
     frame = pd.DataFrame(table)
     write_frame(frame, args.out / "tracking",
                 title=f"Tracking a 20 s test path at 1 kHz: per joint RMS and max |q - q_d|, RMS torque "
@@ -144,7 +167,7 @@ def main(argv=None) -> int:
     write_frame(pd.DataFrame(ratio_rows), args.out / "ratios",
                 title="Worst joint's RMS tracking error: the PID alone's over the model's (at least the target) "
                       "and the model's over the true model's (at most the target)")
-    summary["targets_met"] = all(all(t.values()) for t in summary["targets"].values())
+    summary["targets_met"] = all(t["pid_over_model"] and t["within_true"] for t in summary["targets"].values())
     summary["seconds"] = round(time.perf_counter() - start, 1)
     write_text_atomic(args.out / "summary.json", json.dumps(summary, indent=2) + "\n")
     print(pd.DataFrame(ratio_rows).to_string(index=False, float_format=lambda v: f"{v:.3g}"))
