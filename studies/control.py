@@ -13,9 +13,9 @@ better identified of the two SCARA cases, by the worst joint's identification te
 path of seed 1; the tracked path is another); the SCARA targets apply to it, and both are reported.
 Then `gfid-moo control` tracks a 20 s random test path (the test stream of seed PATH_SEED, which no
 identification uses) at 1 kHz with the PID alone, with each model's feedforward and with the true
-model's: with the data generation's sensor noise (OUT/NAME/, the targets) and noise-free
-(OUT/NAME_noise_free/). Targets (worst joint's RMS tracking error): the chosen model at least
-TARGETS[name] times below the PID alone and within 2 times of the true model.
+model's: with the data generation's sensor noise (OUT/CASE/, the targets) and noise-free
+(OUT/CASE_noise_free/). Targets (worst joint's RMS tracking error): the chosen model at least
+TARGETS[robot] times below the PID alone and within 2 times of the true model.
 """
 from __future__ import annotations
 
