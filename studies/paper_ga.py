@@ -1,6 +1,6 @@
 """The paper's GA finds its FLSs, and what the hybrid buys (issue 12).
 
-    python studies/paper_ga.py [--out results/paper_ga] [--seeds 11] [--evolve-evals 100000] [--lsq-evals 5000]
+    python studies/paper_ga.py [--out results/paper_ga] [--seeds 11] [--evolve-evals 300000] [--lsq-evals 5000]
 
 The paper's multi-population GA (mpga, 4 subpopulations of 10) on the paper's structure and section-4 training
 set, 11 seeds, in two modes that minimise the same objective (eq. 11 on the fit set, plus the structure ratios):
@@ -133,14 +133,15 @@ def figure(runs: list[dict], target: float, path: Path) -> None:
     grid = np.unique(np.geomspace(POP_SIZE, top, 200).astype(int))
     for mode, colour in zip(MODES, ("tab:red", "tab:blue")):
         curves = np.array([best_at(r["best_error_history"], grid) for r in runs if r["mode"] == mode])
-        reached = ~np.isnan(curves).any(axis=0) & (grid <= runs_budget(runs, mode))
+        last = max(r["best_error_history"][-1][0] for r in runs if r["mode"] == mode)
+        reached = ~np.isnan(curves).any(axis=0) & (grid <= last)
         q25, q50, q75 = np.nanpercentile(curves[:, reached], [25, 50, 75], axis=0)
         ax.fill_between(grid[reached], q25, q75, color=colour, alpha=0.25)
         ax.plot(grid[reached], q50, color=colour, label=f"{mode} consequents (median, IQR; {len(curves)} seeds)")
     ax.axhline(target, color="k", ls=":", lw=1, label="evolve mode's median final best error")
     ax.set(xscale="log", yscale="log", xlabel="evaluations", ylabel="best error, eq. (11) on the fit set",
            title="mpga on the paper's SCARA structure: evolved vs least-squares consequents")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower left")
     save_figure(fig, path)
 
 
@@ -148,7 +149,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "paper_ga")
     parser.add_argument("--seeds", type=int, default=11)
-    parser.add_argument("--evolve-evals", type=int, default=100_000)
+    parser.add_argument("--evolve-evals", type=int, default=300_000)
     parser.add_argument("--lsq-evals", type=int, default=5_000)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)
