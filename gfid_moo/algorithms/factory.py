@@ -6,7 +6,7 @@ from pymoo.operators.mutation.bitflip import BitflipMutation
 from pymoo.operators.sampling.rnd import BinaryRandomSampling
 
 from gfid_moo.algorithms.multi_population_ga import DEFAULT_SUBPOPULATIONS, MultiPopulationGA
-from gfid_moo.coding.gray_problem import GrayCodedProblem
+from gfid_moo.coding.gray_problem import unwrapped
 from gfid_moo.operators.mutation import ExpressedBitflipMutation
 from gfid_moo.operators.sampling import GridSampling
 
@@ -32,8 +32,7 @@ def is_binary(problem) -> bool:
 def bit_mutation(problem):
     """The bit flips of a binary problem: the grey-box problem's `mutation` setting ("expressed": only bits that
     change the model, `ExpressedBitflipMutation`), else every bit at 1 / n_var (the paper)."""
-    inner = problem.problem if isinstance(problem, GrayCodedProblem) else problem
-    if getattr(inner, "mutation", "bitflip") == "expressed":
+    if getattr(unwrapped(problem), "mutation", "bitflip") == "expressed":
         return ExpressedBitflipMutation()
     return BitflipMutation(prob=1.0, prob_var=None)
 
@@ -45,7 +44,7 @@ def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: in
     mpga is the paper's GA (binary only: wrap real problems with GrayCodedProblem)."""
     if name not in ALGORITHMS:
         raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {name!r}")
-    grey_box = hasattr(problem.problem if isinstance(problem, GrayCodedProblem) else problem, "layout")
+    grey_box = hasattr(unwrapped(problem), "layout")
     if name == "mpga":
         if not is_binary(problem):
             raise ValueError("mpga evolves bit strings: use a binary encoding or wrap the problem in GrayCodedProblem")

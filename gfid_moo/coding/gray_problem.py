@@ -7,6 +7,11 @@ from pymoo.core.problem import Problem
 from gfid_moo.coding.gray import GrayCodec
 
 
+def unwrapped(problem: Problem) -> Problem:
+    """The real-valued problem behind a GrayCodedProblem; any other problem itself."""
+    return problem.problem if isinstance(problem, GrayCodedProblem) else problem
+
+
 class GrayCodedProblem(Problem):
     """`problem` with every variable in [xl, xu] coded on `n_bits` Gray-coded bits (vtype=bool).
 

@@ -267,8 +267,8 @@ class ProblemDefinition:
         max_columns = self._column_limit(structure, fit.n_samples, fit.n_joints)
         problem = GreyBoxFuzzyProblem(
             layout, fit, constants.x_, consequents=self.consequents, encoding=self.encoding,
-            n_bits=self.bits, mutation=self.mutation, fls_switch=self.fls_switch, error_measure=self.error, max_columns=max_columns,
-            ridge=self.ridge, error_estimate=self.error_estimate, label=self.label,
+            n_bits=self.bits, mutation=self.mutation, fls_switch=self.fls_switch, error_measure=self.error,
+            max_columns=max_columns, ridge=self.ridge, error_estimate=self.error_estimate, label=self.label,
         )
         return BuiltProblem(self, problem, data, training, validation, labelled, refit, final, test, constants,
                             reduction)

@@ -13,11 +13,11 @@ from __future__ import annotations
 import numpy as np
 from pymoo.core.mutation import Mutation
 
-from gfid_moo.coding.gray_problem import GrayCodedProblem
+from gfid_moo.coding.gray_problem import unwrapped
 
 
 def _grey_box(problem):
-    inner = problem.problem if isinstance(problem, GrayCodedProblem) else problem
+    inner = unwrapped(problem)
     if not hasattr(inner, "layout") or getattr(problem, "codec", None) is None:
         raise TypeError(f"expressed-bit mutation needs a Gray-coded grey-box problem, got {type(problem).__name__}")
     return inner

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from pymoo.core.sampling import Sampling
 
-from gfid_moo.coding.gray_problem import GrayCodedProblem
+from gfid_moo.coding.gray_problem import unwrapped
 
 CROSSING = np.sqrt(1.0 / np.log(2.0))  # sigma / spacing at which neighbouring MFs cross at 0.5
 JITTER = 0.1  # of the spacing, on centres and spreads
@@ -107,8 +107,7 @@ class GridSampling(Sampling):
 
     def _do(self, problem, n_samples, *args, random_state=None, **kwargs):
         n_random = int(round(self.random_fraction * n_samples))
-        grey_box = problem.problem if isinstance(problem, GrayCodedProblem) else problem
-        grid = grid_genes(grey_box, n_samples - n_random, random_state)
+        grid = grid_genes(unwrapped(problem), n_samples - n_random, random_state)
         if problem.codec is not None:
             return np.concatenate([problem.codec.encode(grid), random_state.random((n_random, problem.n_var)) < 0.5])
         uniform = problem.gene_lower + (problem.gene_upper - problem.gene_lower) * random_state.random(
