@@ -63,13 +63,40 @@ def test_leave_one_out_errors_equal_refits_without_each_sample():
     rng = np.random.default_rng(6)
     data = uniform_data(30, tau=rng.normal(size=(30, 4)))
     constants = np.zeros(layout.structure.n_unknowns)
-    problem = GreyBoxFuzzyProblem(layout, data, constants, ridge=1e-9, max_columns=None)
+    settings = dict(ridge=1e-9, max_columns=None, joint_weights="none")  # weights would follow the data left
+    problem = GreyBoxFuzzyProblem(layout, data, constants, **settings)
     x = rng.uniform(problem.xl, problem.xu, (1, problem.n_var))
     loo = problem.torques(problem.decode(x), problem.workspace)[0][0]
     for k in (0, 11, 29):
         rest = data.subset(np.delete(np.arange(30), k))
-        refit = GreyBoxFuzzyProblem(layout, rest, constants, ridge=1e-9, max_columns=None).model(x)
+        refit = GreyBoxFuzzyProblem(layout, rest, constants, **settings).model(x)
         np.testing.assert_allclose(loo[k], refit.predict(data.subset([k]))[0], rtol=1e-6, atol=1e-8)
+
+
+@pytest.mark.parametrize("error_measure, weight", [
+    ("relative_rms", lambda tau: 1 / np.sqrt(np.mean(tau**2, axis=0))),
+    ("paper", lambda tau: 1 / np.sqrt(np.abs(tau).max(axis=0))),
+])
+def test_joint_weighted_least_squares_equals_the_explicitly_weighted_solve(error_measure, weight):
+    layout = make_layout()
+    rng = np.random.default_rng(8)
+    data = uniform_data(50, tau=rng.normal(size=(50, 4)) * [100.0, 10.0, 1.0, 0.01])
+    problem = GreyBoxFuzzyProblem(layout, data, np.zeros(layout.structure.n_unknowns), ridge=1e-14,
+                                  max_columns=None, error_measure=error_measure, error_estimate="fit")
+    x = rng.uniform(problem.xl, problem.xu, (1, problem.n_var))
+    model = problem.model(x)
+    columns = problem.fit.columns(layout, problem.decode(x).fls, problem.decode(x).fls_on, problem.workspace).a[0]
+    row_weight = np.tile(weight(data.tau), data.n_samples)
+    coef = np.linalg.lstsq(columns * row_weight[:, None], data.tau.reshape(-1) * row_weight, rcond=None)[0]
+    expected = (columns @ coef).reshape(data.tau.shape)
+    np.testing.assert_allclose(model.predict(data), expected, rtol=1e-7, atol=1e-9 * np.abs(expected).max())
+    np.testing.assert_allclose(problem.model(x, data).predict(data), expected, rtol=1e-7,
+                               atol=1e-9 * np.abs(expected).max())  # streamed normal equations
+    plain = GreyBoxFuzzyProblem(layout, data, np.zeros(layout.structure.n_unknowns), ridge=1e-14, max_columns=None,
+                                error_measure=error_measure, error_estimate="fit", joint_weights="none")
+    smallest = [problem.model(x).predict(data), plain.model(x).predict(data)]
+    relative = [np.sqrt(np.mean((t - data.tau)[:, 3] ** 2)) for t in smallest]
+    assert relative[0] < relative[1]  # the joint of smallest torque is fitted closer when weighted
 
 
 def test_christoffel_multipliers_reproduce_pinocchio_coriolis_torques_for_exact_h():
@@ -178,12 +205,15 @@ def test_problem_rejects_invalid_settings():
         GreyBoxFuzzyProblem(layout, data, np.zeros(layout.structure.n_unknowns), consequents="magic")
     with pytest.raises(ValueError, match="constants must have shape"):
         GreyBoxFuzzyProblem(layout, data, np.zeros(3))
+    with pytest.raises(ValueError, match="joint_weights must be one of"):
+        GreyBoxFuzzyProblem(layout, data, np.zeros(layout.structure.n_unknowns), joint_weights="heavy")
 
 
 @pytest.mark.parametrize("text, message", [
     ("[data]\nrobot = 'scara'\nsampels = 10\n", "unknown key 'data.sampels'"),
     ("[data]\nrobot = 'scara'\nsamples = 'many'\n", "data.samples must be int"),
     ("[encoding]\ntype = 'ternary'\n", "encoding.type must be one of"),
+    ("[identification]\njoint_weights = 'heavy'\n", "identification.joint_weights must be one of"),
     ("[fuzzy]\nspread = [0.5, 0.1]\n", "fuzzy.spread"),
     ("[data\n", "not valid TOML"),
 ])

@@ -185,10 +185,23 @@ class LeastSquaresFit:
     collinear with the rule biases). Every column of unknown u is scaled by the norm of u's constant
     column, so the ridge penalises consequents alike: a rule with little support in the training
     data is shrunk towards zero instead of being blown up. Unused columns are pinned to zero.
+    joint_weights(tau) -> (p,) weighs each joint's equations (None: all alike), e.g. by the error
+    measure's own per-joint scale, so that a wrist's small torques are fitted as closely as a shoulder's.
     """
 
-    def __init__(self, ridge: float = 1e-8):
+    def __init__(self, ridge: float = 1e-8, joint_weights=None):
         self.ridge = ridge
+        self.joint_weights = joint_weights
+
+    def _weights(self, tau: np.ndarray) -> np.ndarray:
+        """(p,) weight of each joint's equations on measured torques tau (K, p)."""
+        if self.joint_weights is None:
+            return np.ones(tau.shape[1])
+        return np.asarray(self.joint_weights(tau), dtype=float)
+
+    @staticmethod
+    def _weighted_norm2(ws: Workspace, weights: np.ndarray) -> np.ndarray:
+        return np.einsum("kpu,kpu,p->u", ws.w, ws.w, weights**2)
 
     def columns(self, layout: FuzzyGreyBoxLayout, premise: TSKPopulation, fls_on: np.ndarray, ws: Workspace,
                 max_columns: int | None = None) -> "DesignMatrices":
@@ -339,30 +352,42 @@ class LeastSquaresFit:
         if chunk_samples is not None and chunk_samples < ws.n_samples:
             return self._fit_by_sample_chunks(layout, premise, fls_on, ws, max_columns, chunk_samples)
         n_ind, n_c = fls_on.shape
+        weights = self._weights(ws.tau)
+        row_weight = np.tile(weights, ws.n_samples)
         design = self.columns(layout, premise, fls_on, ws, max_columns)
-        _, scale = self._column_scale(design, np.einsum("kpu,kpu->u", ws.w, ws.w))
-        b = ws.tau.reshape(-1)
+        np.multiply(design.a, row_weight[None, :, None], out=design.a)
+        _, scale = self._column_scale(design, self._weighted_norm2(ws, weights))
+        b = ws.tau.reshape(-1) * row_weight
         coef, loo = self.solve(design.a, b, design.n_built, scale, ws.tau.shape[1])
-        tau = np.einsum("nrc,nc->nr", design.a, coef).reshape((n_ind,) + ws.tau.shape)
+        tau = (np.einsum("nrc,nc->nr", design.a, coef) / row_weight).reshape((n_ind,) + ws.tau.shape)
         constants, consequents = self._unpack(layout, design, coef)
-        return FittedModels(constants, consequents, tau, (b - loo).reshape(tau.shape), design.n_columns, design.use)
+        tau_loo = ((b - loo) / row_weight).reshape(tau.shape)
+        return FittedModels(constants, consequents, tau, tau_loo, design.n_columns, design.use)
 
     def _fit_by_sample_chunks(self, layout, premise, fls_on, ws, max_columns, chunk_samples):
         n_ind = fls_on.shape[0]
         parts = [slice(start, start + chunk_samples) for start in range(0, ws.n_samples, chunk_samples)]
+        weights = self._weights(ws.tau)
+
+        def weighted(rows):
+            part = ws.rows(rows)
+            row_weight = np.tile(weights, part.n_samples)
+            design = self.columns(layout, premise, fls_on, part, max_columns)
+            np.multiply(design.a, row_weight[None, :, None], out=design.a)
+            return design, part.tau.reshape(-1) * row_weight, row_weight
+
         gram = rhs = design = None
         for rows in parts:
-            design = self.columns(layout, premise, fls_on, ws.rows(rows), max_columns)
-            gram, rhs = _add_normal_equations(gram, rhs, design.a, ws.tau[rows].reshape(-1))
-        active, scale = self._column_scale(design, np.einsum("kpu,kpu->u", ws.w, ws.w))
+            design, b, _ = weighted(rows)
+            gram, rhs = _add_normal_equations(gram, rhs, design.a, b)
+        active, scale = self._column_scale(design, self._weighted_norm2(ws, weights))
         inverse, coef_scaled = self._normal_solution(gram, rhs, active, scale)
         tau, tau_loo = np.empty((n_ind,) + ws.tau.shape), np.empty((n_ind,) + ws.tau.shape)
         for rows in parts:
-            b = ws.tau[rows].reshape(-1)
-            a = self.columns(layout, premise, fls_on, ws.rows(rows), max_columns).a
-            fitted, loo = self._press(a, b, scale, inverse, coef_scaled, ws.tau.shape[1])
-            tau[:, rows], tau_loo[:, rows] = fitted.reshape(n_ind, -1, ws.tau.shape[1]), (b - loo).reshape(
-                n_ind, -1, ws.tau.shape[1])
+            chunk, b, row_weight = weighted(rows)
+            fitted, loo = self._press(chunk.a, b, scale, inverse, coef_scaled, ws.tau.shape[1])
+            tau[:, rows] = (fitted / row_weight).reshape(n_ind, -1, ws.tau.shape[1])
+            tau_loo[:, rows] = ((b - loo) / row_weight).reshape(n_ind, -1, ws.tau.shape[1])
         constants, consequents = self._unpack(layout, design, np.where(active, coef_scaled / scale, 0.0))
         return FittedModels(constants, consequents, tau, tau_loo, design.n_columns, design.use)
 
@@ -373,11 +398,14 @@ class LeastSquaresFit:
         tau_loo=None. For the few models chosen after a search, on a training part of any length."""
         gram = rhs = design = None
         unknown_norm2 = np.zeros(layout.structure.n_unknowns)
+        weights = self._weights(data.tau)
         for start in range(0, data.n_samples, chunk_samples):
             ws = Workspace.of(layout, data.subset(slice(start, start + chunk_samples)))
+            row_weight = np.tile(weights, ws.n_samples)
             design = self.columns(layout, premise, fls_on, ws)
-            gram, rhs = _add_normal_equations(gram, rhs, design.a, ws.tau.reshape(-1))
-            unknown_norm2 += np.einsum("kpu,kpu->u", ws.w, ws.w)
+            np.multiply(design.a, row_weight[None, :, None], out=design.a)
+            gram, rhs = _add_normal_equations(gram, rhs, design.a, ws.tau.reshape(-1) * row_weight)
+            unknown_norm2 += self._weighted_norm2(ws, weights)
         active, scale = self._column_scale(design, unknown_norm2)
         _, coef_scaled = self._normal_solution(gram, rhs, active, scale)
         constants, consequents = self._unpack(layout, design, np.where(active, coef_scaled / scale, 0.0))

@@ -21,7 +21,7 @@ from gfid_moo.greybox.structure import (
 from gfid_moo.identification.least_squares import ConstantModel, fit_constants
 from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL, ReductionResult, reduce_training_set
 from gfid_moo.problems.greybox_fuzzy import (
-    CONSEQUENT_MODES, ENCODINGS, ERROR_ESTIMATES, ERROR_MEASURES, MUTATIONS, GreyBoxFuzzyProblem,
+    CONSEQUENT_MODES, ENCODINGS, ERROR_ESTIMATES, ERROR_MEASURES, JOINT_WEIGHTS, MUTATIONS, GreyBoxFuzzyProblem,
 )
 from gfid_moo.toml_file import check_type, read_toml
 
@@ -113,6 +113,9 @@ class ProblemDefinition:
     error: str = setting("identification.error", "relative_rms", str, ERROR_MEASURES)
     ridge: float = setting("identification.ridge", 1e-6, float)
     error_estimate: str = setting("identification.error_estimate", "loo", str, ERROR_ESTIMATES)
+    joint_weights: str = setting("identification.joint_weights", "error", str, JOINT_WEIGHTS,
+                                 doc="least-squares consequents: error = each joint's equations weighed as the "
+                                     "error weighs the joint (its torque scale); none = plain least squares")
     source: str = field(default="<defaults>", compare=False)
 
     @classmethod
@@ -268,7 +271,8 @@ class ProblemDefinition:
         problem = GreyBoxFuzzyProblem(
             layout, fit, constants.x_, consequents=self.consequents, encoding=self.encoding,
             n_bits=self.bits, mutation=self.mutation, fls_switch=self.fls_switch, error_measure=self.error,
-            max_columns=max_columns, ridge=self.ridge, error_estimate=self.error_estimate, label=self.label,
+            max_columns=max_columns, ridge=self.ridge, error_estimate=self.error_estimate,
+            joint_weights=self.joint_weights, label=self.label,
         )
         return BuiltProblem(self, problem, data, training, validation, labelled, refit, final, test, constants,
                             reduction)

@@ -23,6 +23,7 @@ MUTATIONS = ("expressed", "bitflip")
 ERROR_MEASURES = ("relative_rms", "paper")
 OBJECTIVES = ("error", "mfs", "rules")
 ERROR_ESTIMATES = ("loo", "fit")
+JOINT_WEIGHTS = ("error", "none")
 MEMORY_BUDGET_FLOATS = 2**24  # 128 MiB of float64 work arrays per evaluated chunk of the population
 
 
@@ -36,6 +37,18 @@ def paper_error(tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
 def relative_rms_percent(tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
     """100 rms(e_j) / rms(tau_j) per joint, (..., p)."""
     return 100.0 * relative_rms_error(tau, measured)
+
+
+def _positive(scale: np.ndarray) -> np.ndarray:
+    return np.maximum(scale, 1e-12 * max(scale.max(), 1e-300))
+
+
+def joint_weights_of(error_measure: str):
+    """Per-joint weights (p,) of measured torques (K, p) under which the squared residuals sum as the
+    error measure weighs them: 1 / rms(tau_j) for relative_rms, 1 / sqrt(max |tau_j|) for eq. (11)."""
+    if error_measure == "paper":
+        return lambda tau: 1.0 / np.sqrt(_positive(np.abs(tau).max(axis=0)))
+    return lambda tau: 1.0 / _positive(np.sqrt(np.mean(tau**2, axis=0)))
 
 
 class Decoded(NamedTuple):
@@ -68,6 +81,8 @@ class GreyBoxFuzzyProblem(Problem):
     error is by default measured on leave-one-sample-out predictions (error_estimate = "loo",
     PRESS: every sample predicted by the fit made without it; "fit" is the plain training error),
     and one constraint keeps the number of fitted columns at most max_columns (None: no limit).
+    joint_weights = "error" weighs each joint's equations in that solve as the error measure weighs the
+    joint (its torque scale), "none" fits all joints' equations alike (plain least squares).
     The population is evaluated in chunks whose work arrays stay under MEMORY_BUDGET_FLOATS, so
     memory does not grow with population size times samples (a fit set too long for even one
     individual is also processed in chunks of samples, `chunk_samples`); n_threads chunks at a time (default:
@@ -78,12 +93,13 @@ class GreyBoxFuzzyProblem(Problem):
                  consequents: str = "lsq", encoding: str = "real", n_bits: int = 12, mutation: str = "expressed",
                  fls_switch: bool = True, error_measure: str = "relative_rms",
                  max_columns: int | None = None, ridge: float = 1e-6, error_estimate: str = "loo",
-                 label: str = "greybox_fuzzy", n_threads: int | None = None):
+                 joint_weights: str = "error", label: str = "greybox_fuzzy", n_threads: int | None = None):
         _choice("consequents", consequents, CONSEQUENT_MODES)
         _choice("encoding", encoding, ENCODINGS)
         _choice("mutation", mutation, MUTATIONS)
         _choice("error_measure", error_measure, ERROR_MEASURES)
         _choice("error_estimate", error_estimate, ERROR_ESTIMATES)
+        _choice("joint_weights", joint_weights, JOINT_WEIGHTS)
         if max_columns is not None and max_columns < 1:
             raise ValueError(f"max_columns must be >= 1 or None, got {max_columns}")
         if not (np.isfinite(ridge) and ridge >= 0):
@@ -96,7 +112,8 @@ class GreyBoxFuzzyProblem(Problem):
         self.mutation = mutation
         self.error_measure, self.error_estimate, self.label = error_measure, error_estimate, label
         self.workspace = Workspace.of(layout, training)
-        self.fit = LeastSquaresFit(ridge=ridge)
+        self.joint_weights = joint_weights
+        self.fit = LeastSquaresFit(ridge, joint_weights_of(error_measure) if joint_weights == "error" else None)
         self.max_columns = max_columns or training.n_samples * training.n_joints
         self.n_threads = min(2, os.cpu_count() or 1) if n_threads is None else int(n_threads)
         if self.n_threads < 1:
