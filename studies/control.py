@@ -8,8 +8,8 @@ example-robot-data's double pendulum and UR5 (6 joints) with their problem files
 problem files make it (PID run, 55,000 samples, seed 0, sensor noise; both SCARA cases the same data).
 Each is identified in its own process as studies/generalisation.py does (NSGA-II, population 100, seed 0)
 and kept in OUT/runs/CASE/ (model.json: the chosen model; constants.json: the problem's constants-only
-model; case.json); a case whose settings did not change is not run again. "The chosen SCARA model" is the
-better identified of the two SCARA cases, by the worst joint's identification test error (the random test
+model; case.json); a case whose settings and package code did not change is not run again. "The chosen
+SCARA model" is the better identified of the two SCARA cases, by the worst joint's identification test error (the random test
 path of seed 1; the tracked path is another); the SCARA targets apply to it, and both are reported.
 Then `gfid-moo control` tracks a 20 s random test path (the test stream of seed PATH_SEED, which no
 identification uses) at 1 kHz with the PID alone, with each model's feedforward and with the true
@@ -41,10 +41,12 @@ DURATION_S = 20.0
 
 
 def settings(name: str, evals: int) -> dict:
+    from gfid_moo.study.definition import code_digest
+
     robot, problem = CASES[name]
     text = (ROOT / "problems" / problem).read_bytes()
     return {"problem": problem, "robot": robot, "evals": evals, "algorithm": "nsga2", "seed": 0,
-            "problem_digest": hashlib.sha256(text).hexdigest()[:16]}
+            "problem_digest": hashlib.sha256(text).hexdigest()[:16], "code_digest": code_digest()}
 
 
 def chosen_cases(cases: dict) -> dict[str, str]:

@@ -11,9 +11,9 @@ example-robot-data's double pendulum, UR5 and Panda (7 joints, fingers locked) w
 and the paper's SCARA with problems/scara.toml and the paper-faithful problems/scara_paper.toml. Every
 robot gets its own excitation seed; its test path is another random path (noise-free, true torques)
 that shares no sample with the training record. Each case runs in its own process (its peak memory is
-its own), NSGA-II, population 100, seed 0, and is kept in OUT/runs/NAME.json; cases whose settings did
-not change are not run again. Per case: test error per joint of the chosen model, of the constants and
-of the base-parameter floor (Pinocchio regressor, fitted on the same training and validation samples),
+its own), NSGA-II, population 100, seed 0, and is kept in OUT/runs/NAME.json; cases whose settings,
+problem file and package code did not change are not run again. Per case: test error per joint of the
+chosen model, of the constants and of the base-parameter floor (Pinocchio regressor, fitted on the same training and validation samples),
 the sample counts, time and peak memory; then a table and one figure.
 """
 from __future__ import annotations
@@ -58,8 +58,11 @@ def cases() -> dict[str, dict]:
 
 
 def settings(case: dict, evals: int) -> dict:
+    from gfid_moo.study.definition import code_digest
+
     text = (ROOT / "problems" / case["problem"]).read_bytes()
-    return {**case, "evals": evals, "problem_digest": hashlib.sha256(text).hexdigest()[:16]}
+    return {**case, "evals": evals, "problem_digest": hashlib.sha256(text).hexdigest()[:16],
+            "code_digest": code_digest()}
 
 
 def run_case(name: str, case: dict, evals: int) -> dict:

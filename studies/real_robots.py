@@ -10,7 +10,8 @@ Fourier path that never repeats within the 60 s record, noisy, unfiltered, times
 linear resampling onto 1 ms, 15 Hz zero-phase low-pass, 5 ms); the test part is the stretch
 TEST_WINDOW of the log, motion that occurs nowhere else in it; training is the rest (one log with a gap).
 Per joint, the relative RMS test error of: the classical fit (URDF base parameters with viscous, Coulomb
-and offset friction, and with viscous friction only), the paper's structure (generic_lagrangian: its
+and offset friction by plain least squares, the same with each joint's equations divided by its RMS torque
+as the identification weighs them, and with viscous friction only), the paper's structure (generic_lagrangian: its
 constants, and its identification with the project's defaults), the backbone with FLS terms
 (problems/real_arm.toml), and the true model (the arm with its drawn friction: the noise floor).
 No real log could be obtained from the package registries (figaroh 1.0.2 ships no data,
@@ -65,7 +66,7 @@ def run_arm(name: str, seed: int, evals: int, folder: Path) -> dict:
     from gfid_moo.data.files import write_joint_data
     from gfid_moo.data.simulation import NoiseModel, simulate_log
     from gfid_moo.greybox.structure import load_structure
-    from gfid_moo.identification.least_squares import fit_constants
+    from gfid_moo.identification.least_squares import fit_constants, joint_weights
     from gfid_moo.problems.definition import ProblemDefinition
     from gfid_moo.search.identify import identify
 
@@ -94,6 +95,9 @@ def run_arm(name: str, seed: int, evals: int, folder: Path) -> dict:
             models[label] = result.chosen_errors()["test"]
             fronts[label] = {"fls": result.model.fls_names, "front": result.pareto_table().to_dict(orient="list")}
             seconds[label] = time.perf_counter() - tick
+        backbone = built.problem.layout.structure
+        weighted = fit_constants(backbone, built.labelled, joint_weights=joint_weights(built.labelled.tau))
+        models["classical, joints weighted by 1 / RMS torque"] = percent(weighted.predict(test), test.tau)
         viscous = load_structure("rigid_body", robot.n_joints, name, ("viscous",))
         models["classical: viscous"] = percent(fit_constants(viscous, built.labelled).predict(test), test.tau)
     models["true model (noise floor)"] = percent(robot.true_torque(test.q, test.dq, test.ddq), test.tau)

@@ -57,3 +57,22 @@ def test_rank_deficient_data_names_the_inseparable_unknowns():
 def test_fewer_samples_than_unknowns_is_rejected():
     with pytest.raises(DataError, match="fewer equations than the 15 unknowns"):
         fit_constants(load_structure("scara_paper", 4), random_joint_data(3, 4))
+
+
+def test_joint_weighted_constants_equal_the_explicitly_weighted_solve():
+    from gfid_moo.greybox.regressor import regressor_blocks
+    from gfid_moo.identification.least_squares import joint_weights
+
+    structure = load_structure("scara_paper", 4)
+    data = random_joint_data(200, 4, 5)
+    tau = np.random.default_rng(5).normal(size=(200, 4)) * [50.0, 5.0, 0.5, 0.05]
+    data = with_torques(data, tau)
+    weights = joint_weights(tau)
+    np.testing.assert_allclose(weights, 1 / np.sqrt(np.mean(tau**2, axis=0)))
+    model = fit_constants(structure, data, joint_weights=weights)
+    blocks = regressor_blocks(structure, data) * weights[None, :, None]
+    expected = np.linalg.lstsq(blocks.reshape(-1, structure.n_unknowns), (tau * weights).reshape(-1), rcond=None)[0]
+    np.testing.assert_allclose(model.x_, expected, rtol=1e-8, atol=1e-10 * np.abs(expected).max())
+    np.testing.assert_allclose(model.residual_rms_, np.sqrt(np.mean((tau - model.predict(data)) ** 2, axis=0)))
+    with pytest.raises(ValueError, match="joint_weights must be 4 positive numbers"):
+        fit_constants(structure, data, joint_weights=[1.0, 0.0, 1.0, 1.0])

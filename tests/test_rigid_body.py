@@ -123,7 +123,8 @@ def test_backbone_with_residuals_round_trips_through_a_model_file(tmp_path):
     assert load_model(tmp_path / "model.json").layout.structure == structure
 
 
-def test_baseline_command_reports_training_and_test_errors(tmp_path, capsys):
+@pytest.mark.parametrize("weights", ["none", "rms"])
+def test_baseline_command_reports_training_and_test_errors(tmp_path, capsys, weights):
     import json
 
     from gfid_moo.cli import main
@@ -132,8 +133,9 @@ def test_baseline_command_reports_training_and_test_errors(tmp_path, capsys):
     write_joint_data(random_test_path(robot, n_samples=2000, seed=0), tmp_path / "train.csv")
     write_joint_data(random_test_path(robot, n_samples=500, seed=1), tmp_path / "test.csv")
     assert main(["baseline", str(tmp_path / "train.csv"), "--urdf", "vertical_arm", "--test",
-                 str(tmp_path / "test.csv"), "--out", str(tmp_path / "out"), "--json"]) == 0
+                 str(tmp_path / "test.csv"), "--out", str(tmp_path / "out"), "--weights", weights, "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
+    assert summary["weights"] == weights
     assert max(summary["test_rel_rms_percent"]) < 1e-6  # noise-free data of the same robot: exact
     assert (tmp_path / "out" / "model.json").exists() and (tmp_path / "out" / "baseline.json").exists()
 

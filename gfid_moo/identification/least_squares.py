@@ -61,6 +61,13 @@ def relative_rms_error(predicted, measured) -> np.ndarray:
     return np.sqrt(np.mean((predicted - measured) ** 2, axis=-2) / np.mean(measured**2, axis=0))
 
 
+def joint_weights(tau: np.ndarray, scale: str = "rms") -> np.ndarray:
+    """(p,) weights that make each joint's squared residuals count as an error measure counts them:
+    1 / rms(tau_j) ("rms": the relative RMS error) or 1 / sqrt(max |tau_j|) ("max": eq. (11))."""
+    size = np.sqrt(np.mean(tau**2, axis=0)) if scale == "rms" else np.sqrt(np.abs(tau).max(axis=0))
+    return 1.0 / np.maximum(size, 1e-12 * max(size.max(), 1e-300))
+
+
 def triangular_factor(chunks, scale: np.ndarray):
     """R and Q^T b of the stacked, column-scaled system given in chunks (blocks (k, p, n), targets (k, p)),
     one chunk at a time (TSQR): memory of one chunk and R, whatever the number of samples."""
@@ -113,10 +120,11 @@ def solve_blocks(blocks: np.ndarray, targets: np.ndarray, scale_columns: bool = 
 
 def fit_constants(
     structure: GreyBoxStructure, data: JointData, scale_columns: bool = True, rcond: float = 1e-10,
-    blocks: np.ndarray | None = None,
+    blocks: np.ndarray | None = None, joint_weights: np.ndarray | None = None,
 ) -> ConstantModel:
     """The constant model of section 4 by eqs. (7)-(9), with the condition number of eq. (8); `blocks`:
-    regressor_blocks(structure, data) when the caller has them already."""
+    regressor_blocks(structure, data) when the caller has them already; joint_weights (p,) multiply each
+    joint's equations (weighted least squares; None: the paper's plain least squares)."""
     if data.n_samples * data.n_joints < structure.n_unknowns:
         raise DataError(
             f"{data.source}: {data.n_samples} samples x {data.n_joints} joints give fewer equations than the "
@@ -124,7 +132,12 @@ def fit_constants(
         )
     constant = structure.constant_indices  # FLS-only unknowns are zero in the constant model
     blocks = (regressor_blocks(structure, data) if blocks is None else blocks)[:, :, constant]
-    solution = solve_blocks(blocks, data.tau, scale_columns, rcond)
+    weights = np.ones(data.n_joints) if joint_weights is None else np.asarray(joint_weights, dtype=float)
+    if weights.shape != (data.n_joints,) or not (np.isfinite(weights).all() and (weights > 0).all()):
+        raise ValueError(f"joint_weights must be {data.n_joints} positive numbers, got {joint_weights!r}")
+    if joint_weights is not None:
+        blocks = blocks * weights[None, :, None]
+    solution = solve_blocks(blocks, data.tau * weights, scale_columns, rcond)
     if solution.rank < len(constant):
         null = np.abs(solution.right_vectors[solution.rank:]).max(axis=0)
         involved = [structure.names[constant[i]] for i in np.flatnonzero(null > 1e-6)]
@@ -140,5 +153,5 @@ def fit_constants(
         structure=structure, x_=solution.x, std_=solution.std, cond_=condition_number(solution.singular_values),
         cond_unscaled_=condition_number(s_unscaled), singular_values_=solution.singular_values,
         column_scale_=solution.scale, rank_=solution.rank, n_samples_=data.n_samples,
-        residual_rms_=np.sqrt(np.mean(solution.residual**2, axis=0)),
+        residual_rms_=np.sqrt(np.mean((solution.residual / weights) ** 2, axis=0)),
     )

@@ -12,7 +12,7 @@ from threadpoolctl import threadpool_limits
 from gfid_moo.coding.gray import GrayCodec
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.fuzzy import TSKPopulation, decode, decode_premise
-from gfid_moo.identification.least_squares import relative_rms_error
+from gfid_moo.identification.least_squares import joint_weights, relative_rms_error
 from gfid_moo.greybox.fuzzy_model import (
     FuzzyGreyBoxLayout, FuzzyGreyBoxModel, LeastSquaresFit, Workspace, floats_per_individual, predict_population,
 )
@@ -39,16 +39,9 @@ def relative_rms_percent(tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
     return 100.0 * relative_rms_error(tau, measured)
 
 
-def _positive(scale: np.ndarray) -> np.ndarray:
-    return np.maximum(scale, 1e-12 * max(scale.max(), 1e-300))
-
-
 def joint_weights_of(error_measure: str):
-    """Per-joint weights (p,) of measured torques (K, p) under which the squared residuals sum as the
-    error measure weighs them: 1 / rms(tau_j) for relative_rms, 1 / sqrt(max |tau_j|) for eq. (11)."""
-    if error_measure == "paper":
-        return lambda tau: 1.0 / np.sqrt(_positive(np.abs(tau).max(axis=0)))
-    return lambda tau: 1.0 / _positive(np.sqrt(np.mean(tau**2, axis=0)))
+    """Per-joint weights of measured torques under which squared residuals sum as the error measure weighs them."""
+    return lambda tau: joint_weights(tau, "max" if error_measure == "paper" else "rms")
 
 
 class Decoded(NamedTuple):

@@ -48,6 +48,15 @@ class ProblemRef:
         return hashlib.sha256(content).hexdigest()[:16]
 
 
+def code_digest() -> str:
+    """Changes when the package's code changes: the bytes of every gfid_moo/**/*.py, in path order."""
+    package = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(str(path.relative_to(package)).encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One run of a study: a problem, an algorithm, a seed and the shared settings."""
