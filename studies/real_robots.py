@@ -1,6 +1,6 @@
 """Real robots (issue 9): raw logs with a known answer, the classical fit, and the backbone with FLS terms.
 
-    python studies/real_robots.py [--out results/real_robots] [--evals 10000] [--only ur5 panda]
+    python studies/real_robots.py [--out results/real_robots] [--evals 10000] [--only ur5 panda panda_periodic]
 
 Each arm of example-robot-data (UR5, 6 joints; Panda, 7 joints, fingers locked) gets nonlinear friction
 drawn once from stated ranges (FRICTION_RANGES: Coulomb a share of the joint's RMS torque, a Stribeck bump
@@ -9,6 +9,8 @@ Fourier path that never repeats within the 60 s record, noisy, unfiltered, times
 +-0.4 ms, 5 % stale rows. The log is prepared as problems/real_arm.toml says (stale rows dropped,
 linear resampling onto 1 ms, 15 Hz zero-phase low-pass, 5 ms); the test part is the stretch
 TEST_WINDOW of the log, motion that occurs nowhere else in it; training is the rest (one log with a gap).
+A third case is shaped like the real 7-joint log of issue 9: the Panda logged for 21 s along a Fourier path
+that repeats every 13.3 s, 5.4 % stale rows, the test part t in [7.2, 13.8) s (the stretch that occurs once).
 Per joint, the relative RMS test error of: the classical fit (URDF base parameters with viscous, Coulomb
 and offset friction by plain least squares, the same with each joint's equations divided by its RMS torque
 as the identification weighs them, and with viscous friction only), the paper's structure (generic_lagrangian: its
@@ -33,11 +35,15 @@ import numpy as np
 import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[1]
-ARMS = {"ur5": 11, "panda": 12}  # arm -> seed of its friction, excitation and noise
+CASES = {  # name -> arm, seed of its friction, excitation and noise, log seconds, path period (None: the log's), test window
+    "ur5": ("ur5", 11, 60.0, None, (24.0, 36.0)),
+    "panda": ("panda", 12, 60.0, None, (24.0, 36.0)),
+    "panda_periodic": ("panda", 12, 21.0, 13.3, (7.2, 13.8)),
+}
 FRICTION_RANGES = {"coulomb_share": (0.1, 0.2), "stribeck_share": (0.5, 1.0), "stribeck_velocity": (0.2, 0.5)}
 FRICTION_EPS = 0.05  # rad/s, the smoothing of sign(dq)
-LOG_SECONDS, LOG_RATE_HZ, JITTER_S, STALE_FRACTION = 60.0, 1000.0, 0.8e-3, 0.05
-TEST_WINDOW = (24.0, 36.0)
+LOG_RATE_HZ, JITTER_S = 1000.0, 0.8e-3
+STALE_FRACTION = {"ur5": 0.05, "panda": 0.05, "panda_periodic": 0.054}
 
 
 def arm_with_friction(name: str, seed: int):
@@ -60,10 +66,11 @@ def percent(predicted, measured) -> list[float]:
     return (100 * relative_rms_error(predicted, measured)).tolist()
 
 
-def run_arm(name: str, seed: int, evals: int, folder: Path) -> dict:
+def run_arm(case: str, evals: int, folder: Path) -> dict:
     from threadpoolctl import threadpool_limits
 
     from gfid_moo.data.files import write_joint_data
+    from gfid_moo.data.excitation import excitation_path
     from gfid_moo.data.simulation import NoiseModel, simulate_log
     from gfid_moo.greybox.structure import load_structure
     from gfid_moo.identification.least_squares import fit_constants, joint_weights
@@ -71,21 +78,30 @@ def run_arm(name: str, seed: int, evals: int, folder: Path) -> dict:
     from gfid_moo.search.identify import identify
 
     start = time.perf_counter()
+    name, seed, log_seconds, period_s, test_window = CASES[case]
     robot = arm_with_friction(name, seed)
-    n_samples = int(LOG_SECONDS * LOG_RATE_HZ)
-    log = simulate_log(robot, n_samples=n_samples, seed=seed, dt_s=1 / LOG_RATE_HZ, noise=NoiseModel(),
-                       jitter_s=JITTER_S, stale_fraction=STALE_FRACTION)
-    log_file = write_joint_data(log, folder / f"{name}_log.parquet")
+    path = None if period_s is None else excitation_path(robot, period_s, np.random.default_rng(seed))
+    log = simulate_log(robot, n_samples=int(log_seconds * LOG_RATE_HZ), seed=seed, dt_s=1 / LOG_RATE_HZ,
+                       noise=NoiseModel(), jitter_s=JITTER_S, stale_fraction=STALE_FRACTION[case], path=path)
+    log_file = write_joint_data(log, folder / f"{case}_log.parquet")
     definition = replace(ProblemDefinition.from_toml(ROOT / "problems" / "real_arm.toml"), structure_robot=name,
-                         test_window=TEST_WINDOW, label=name)
+                         test_window=test_window, label=case)
     data, test = definition.read_data([log_file])
     models, fronts, seconds = {}, {}, {"simulation and preparation": time.perf_counter() - start}
+    notes = {}
     paper = replace(definition, structure="generic_lagrangian", inputs="all", mfs_per_input=2, reduce=True)
     with threadpool_limits(1):
         for label, problem_definition in (("paper structure (generic_lagrangian)", paper),
                                           ("backbone + FLS terms (real_arm.toml)", definition)):
             tick = time.perf_counter()
-            built = problem_definition.build(data, test)
+            try:
+                built = problem_definition.build(data, test)
+            except ValueError as err:  # a short log's cond already exceeds S_n: no section-4 set
+                if "no selection can reach" not in str(err):
+                    raise
+                print(f"{case}, {label}: {err}; the evenly spaced fit set instead", file=sys.stderr)
+                notes = {"section-4 reduction": str(err)}
+                built = replace(problem_definition, reduce=False).build(data, test)
             constants_label = "paper structure: constants" if label.startswith("paper") else \
                 "classical: viscous, Coulomb, offset"
             models[constants_label] = percent(fit_constants(built.problem.layout.structure, built.labelled)
@@ -101,12 +117,13 @@ def run_arm(name: str, seed: int, evals: int, folder: Path) -> dict:
         viscous = load_structure("rigid_body", robot.n_joints, name, ("viscous",))
         models["classical: viscous"] = percent(fit_constants(viscous, built.labelled).predict(test), test.tau)
     models["true model (noise floor)"] = percent(robot.true_torque(test.q, test.dq, test.ddq), test.tau)
-    return {"arm": name, "seed": seed, "n_joints": robot.n_joints, "evals": evals,
+    return {"case": case, "arm": name, "seed": seed, "n_joints": robot.n_joints, "evals": evals,
+            "log_seconds": log_seconds, "path_period_s": period_s or log_seconds, "test_window": list(test_window),
             "friction": {"coulomb": robot.coulomb.tolist(), "stribeck": robot.stribeck.tolist(),
                          "stribeck_velocity": robot.stribeck_velocity.tolist(), "eps": FRICTION_EPS},
             "log": {"rows": int(len(log.t_s)), "stale_rows_dropped": data.meta.get("stale_rows_dropped"),
                     "training_samples": data.n_samples, "test_samples": test.n_samples},
-            "models": models, "fronts": fronts, "seconds": {k: round(v, 1) for k, v in seconds.items()},
+            "models": models, "notes": notes, "fronts": fronts, "seconds": {k: round(v, 1) for k, v in seconds.items()},
             "peak_memory_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
 
 
@@ -132,7 +149,8 @@ def figure(runs: list[dict], path: Path) -> None:
         ax.set_yscale("log")
         ax.set_xlabel("NofMFs / maxNofMFs of the front member")
         ax.set_ylabel("mean relative RMS test error over joints [%]")
-        ax.set_title(f"{run['arm']} ({run['n_joints']} joints): Pareto front on the test window")
+        ax.set_title(f"{run['case']} ({run['n_joints']} joints, {run['log_seconds']:g} s log): front on the test "
+                     f"window", fontsize=9)
         ax.legend(fontsize=7)
     fig.tight_layout()
     save_figure(fig, path)
@@ -142,29 +160,31 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "real_robots")
     parser.add_argument("--evals", type=int, default=10_000)
-    parser.add_argument("--only", nargs="*", default=None, choices=list(ARMS))
+    parser.add_argument("--only", nargs="*", default=None, choices=list(CASES))
     args = parser.parse_args(argv)
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.study.analysis import write_frame
 
     runs = []
     with tempfile.TemporaryDirectory() as folder:
-        for name in args.only or list(ARMS):
-            print(f"[{time.strftime('%H:%M:%S')}] {name}", file=sys.stderr, flush=True)
-            run = run_arm(name, ARMS[name], args.evals, Path(folder))
-            write_text_atomic(args.out / "runs" / f"{name}.json", json.dumps(run, indent=1) + "\n")
+        for case in args.only or list(CASES):
+            print(f"[{time.strftime('%H:%M:%S')}] {case}", file=sys.stderr, flush=True)
+            run = run_arm(case, args.evals, Path(folder))
+            write_text_atomic(args.out / "runs" / f"{case}.json", json.dumps(run, indent=1) + "\n")
             runs.append(run)
     summary = {}
     for run in runs:
         frame = table(run)
-        write_frame(frame, args.out / f"{run['arm']}_test_errors", index=True,
-                    title=f"{run['arm']}: relative RMS test error per joint [%] ({platform.machine()}, "
+        write_frame(frame, args.out / f"{run['case']}_test_errors", index=True,
+                    title=f"{run['case']}: relative RMS test error per joint [%] ({platform.machine()}, "
                           f"python {platform.python_version()}, NSGA-II, {run['evals']} evaluations)")
         classical = frame.loc["classical: viscous, Coulomb, offset"]
         ours = frame.loc["backbone + FLS terms (real_arm.toml)"]
-        summary[run["arm"]] = {"halves_the_classical_error_on_every_joint": bool((ours < 0.5 * classical).all()),
-                               "beats_the_classical_fit_on_every_joint": bool((ours < classical).all()),
-                               "seconds": run["seconds"], "peak_memory_mib": run["peak_memory_mib"]}
+        weighted = frame.loc["classical, joints weighted by 1 / RMS torque"]
+        summary[run["case"]] = {"halves_the_classical_error_on_every_joint": bool((ours < 0.5 * classical).all()),
+                                "beats_the_classical_fit_on_every_joint": bool((ours < classical).all()),
+                                "beats_the_weighted_classical_fit_on_every_joint": bool((ours < weighted).all()),
+                                "seconds": run["seconds"], "peak_memory_mib": run["peak_memory_mib"]}
         print(frame.to_string(float_format=lambda v: f"{v:.3g}"))
     figure(runs, args.out / "fronts.png")
     write_text_atomic(args.out / "summary.json", json.dumps(summary, indent=2) + "\n")
