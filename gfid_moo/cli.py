@@ -215,7 +215,7 @@ def cmd_baseline(args) -> int:
     from gfid_moo.data.files import read_joint_data
     from gfid_moo.greybox.model_file import constant_model, save_model
     from gfid_moo.greybox.structure import load_structure
-    from gfid_moo.identification.least_squares import fit_constants, joint_weights, relative_rms_error
+    from gfid_moo.identification.least_squares import fit_constants, fit_constants_weighted, relative_rms_error
 
     out = check_output_dir(args.out) if args.out else None
     data, test = read_data_arguments(args)
@@ -225,8 +225,7 @@ def cmd_baseline(args) -> int:
         options = LogOptions(**{**data_arguments(args), "test_window": None, "test_fraction": None})
         test = read_joint_data(args.test, n_joints=data.n_joints, options=options)
     structure = load_structure("rigid_body", data.n_joints, args.urdf, _friction_terms(args.friction))
-    weights = joint_weights(data.tau) if args.weights == "rms" else None
-    model = fit_constants(structure, data, joint_weights=weights)
+    model = fit_constants(structure, data) if args.weights == "none" else fit_constants_weighted(structure, data)
     errors = {"training": 100 * model.residual_rms_ / np.sqrt(np.mean(data.tau ** 2, axis=0))}  # no second pass
     if test is not None:
         errors["test"] = 100 * relative_rms_error(model.predict(test), test.tau)
@@ -245,7 +244,7 @@ def cmd_baseline(args) -> int:
         return 0
     print(f"classical fit on {args.urdf}: {summary['n_base_parameters']} base parameters + friction "
           f"({args.friction}), {structure.n_unknowns} unknowns, cond {model.cond_:.4g}, "
-          f"{'joints weighted by 1 / RMS torque' if weights is not None else 'plain least squares'}")
+          f"{'plain least squares' if args.weights == 'none' else 'joints weighted by 1 / RMS residual'}")
     for part, e in errors.items():
         print(f"  {part:8s} relative RMS error per joint [%]: " + " ".join(f"{v:.3g}" for v in e))
     return 0
@@ -527,9 +526,9 @@ def build_parser() -> argparse.ArgumentParser:
     baseline.add_argument("data", nargs="+", help="training data file(s) (.csv or .parquet), one experiment each")
     baseline.add_argument("--urdf", required=True, help="robot name (e.g. panda) or URDF file")
     baseline.add_argument("--friction", default="viscous,coulomb,offset", help="friction terms, comma separated")
-    baseline.add_argument("--weights", choices=("none", "rms"), default="none",
-                          help="none: plain least squares (default); rms: each joint's equations divided by its "
-                               "RMS torque, as the identification's least squares weighs them")
+    baseline.add_argument("--weights", choices=("none", "residual"), default="none",
+                          help="none: plain least squares (default); residual: each joint's equations divided by "
+                               "its RMS residual under the plain fit, then fitted again (weighted least squares)")
     baseline.add_argument("--test", default=None, help="test data file (kept apart)")
     baseline.add_argument("--out", default=None, help="output folder: baseline.json and model.json (for predict)")
     baseline.add_argument("--json", action="store_true", help="print one JSON object")

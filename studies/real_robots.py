@@ -12,8 +12,8 @@ TEST_WINDOW of the log, motion that occurs nowhere else in it; training is the r
 A third case is shaped like the real 7-joint log of issue 9: the Panda logged for 21 s along a Fourier path
 that repeats every 13.3 s, 5.4 % stale rows, the test part t in [7.2, 13.8) s (the stretch that occurs once).
 Per joint, the relative RMS test error of: the classical fit (URDF base parameters with viscous, Coulomb
-and offset friction by plain least squares, the same with each joint's equations divided by its RMS torque
-as the identification weighs them, and with viscous friction only), the paper's structure (generic_lagrangian: its
+and offset friction by plain least squares, the same by weighted least squares (each joint's equations
+divided by its RMS residual under the plain fit), and with viscous friction only), the paper's structure (generic_lagrangian: its
 constants, and its identification with the project's defaults), the backbone with FLS terms
 (problems/real_arm.toml), and the true model (the arm with its drawn friction: the noise floor).
 No real log could be obtained from the package registries (figaroh 1.0.2 ships no data,
@@ -73,7 +73,7 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
     from gfid_moo.data.excitation import excitation_path
     from gfid_moo.data.simulation import NoiseModel, simulate_log
     from gfid_moo.greybox.structure import load_structure
-    from gfid_moo.identification.least_squares import fit_constants, joint_weights
+    from gfid_moo.identification.least_squares import fit_constants, fit_constants_weighted
     from gfid_moo.problems.definition import ProblemDefinition
     from gfid_moo.search.identify import identify
 
@@ -112,8 +112,8 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
             fronts[label] = {"fls": result.model.fls_names, "front": result.pareto_table().to_dict(orient="list")}
             seconds[label] = time.perf_counter() - tick
         backbone = built.problem.layout.structure
-        weighted = fit_constants(backbone, built.labelled, joint_weights=joint_weights(built.labelled.tau))
-        models["classical, joints weighted by 1 / RMS torque"] = percent(weighted.predict(test), test.tau)
+        weighted = fit_constants_weighted(backbone, built.labelled)
+        models["classical, weighted least squares"] = percent(weighted.predict(test), test.tau)
         viscous = load_structure("rigid_body", robot.n_joints, name, ("viscous",))
         models["classical: viscous"] = percent(fit_constants(viscous, built.labelled).predict(test), test.tau)
     models["true model (noise floor)"] = percent(robot.true_torque(test.q, test.dq, test.ddq), test.tau)
@@ -180,7 +180,7 @@ def main(argv=None) -> int:
                           f"python {platform.python_version()}, NSGA-II, {run['evals']} evaluations)")
         classical = frame.loc["classical: viscous, Coulomb, offset"]
         ours = frame.loc["backbone + FLS terms (real_arm.toml)"]
-        weighted = frame.loc["classical, joints weighted by 1 / RMS torque"]
+        weighted = frame.loc["classical, weighted least squares"]
         summary[run["case"]] = {"halves_the_classical_error_on_every_joint": bool((ours < 0.5 * classical).all()),
                                 "beats_the_classical_fit_on_every_joint": bool((ours < classical).all()),
                                 "beats_the_weighted_classical_fit_on_every_joint": bool((ours < weighted).all()),

@@ -73,27 +73,33 @@ def test_leave_one_out_errors_equal_refits_without_each_sample():
         np.testing.assert_allclose(loo[k], refit.predict(data.subset([k]))[0], rtol=1e-6, atol=1e-8)
 
 
-@pytest.mark.parametrize("error_measure, weight", [
-    ("relative_rms", lambda tau: 1 / np.sqrt(np.mean(tau**2, axis=0))),
-    ("paper", lambda tau: 1 / np.sqrt(np.abs(tau).max(axis=0))),
+def _rms(a):
+    return np.sqrt(np.mean(a**2, axis=0))
+
+
+@pytest.mark.parametrize("mode, error_measure, weight", [
+    ("residual", "relative_rms", lambda tau, tau_constants: 1 / _rms(tau - tau_constants)),
+    ("error", "relative_rms", lambda tau, tau_constants: 1 / _rms(tau)),
+    ("error", "paper", lambda tau, tau_constants: 1 / np.sqrt(np.abs(tau).max(axis=0))),
 ])
-def test_joint_weighted_least_squares_equals_the_explicitly_weighted_solve(error_measure, weight):
+def test_joint_weighted_least_squares_equals_the_explicitly_weighted_solve(mode, error_measure, weight):
     layout = make_layout()
     rng = np.random.default_rng(8)
     data = uniform_data(50, tau=rng.normal(size=(50, 4)) * [100.0, 10.0, 1.0, 0.01])
-    problem = GreyBoxFuzzyProblem(layout, data, np.zeros(layout.structure.n_unknowns), ridge=1e-14,
-                                  max_columns=None, error_measure=error_measure, error_estimate="fit")
+    constants = rng.normal(size=layout.structure.n_unknowns)
+    settings = dict(ridge=1e-14, max_columns=None, error_measure=error_measure, error_estimate="fit")
+    problem = GreyBoxFuzzyProblem(layout, data, constants, joint_weights=mode, **settings)
     x = rng.uniform(problem.xl, problem.xu, (1, problem.n_var))
     model = problem.model(x)
     columns = problem.fit.columns(layout, problem.decode(x).fls, problem.decode(x).fls_on, problem.workspace).a[0]
-    row_weight = np.tile(weight(data.tau), data.n_samples)
+    tau_constants = multipliers(layout.structure, data.q, data.dq, data.ddq) @ constants
+    row_weight = np.tile(weight(data.tau, tau_constants), data.n_samples)
     coef = np.linalg.lstsq(columns * row_weight[:, None], data.tau.reshape(-1) * row_weight, rcond=None)[0]
     expected = (columns @ coef).reshape(data.tau.shape)
     np.testing.assert_allclose(model.predict(data), expected, rtol=1e-7, atol=1e-9 * np.abs(expected).max())
     np.testing.assert_allclose(problem.model(x, data).predict(data), expected, rtol=1e-7,
                                atol=1e-9 * np.abs(expected).max())  # streamed normal equations
-    plain = GreyBoxFuzzyProblem(layout, data, np.zeros(layout.structure.n_unknowns), ridge=1e-14, max_columns=None,
-                                error_measure=error_measure, error_estimate="fit", joint_weights="none")
+    plain = GreyBoxFuzzyProblem(layout, data, constants, joint_weights="none", **settings)
     smallest = [problem.model(x).predict(data), plain.model(x).predict(data)]
     relative = [np.sqrt(np.mean((t - data.tau)[:, 3] ** 2)) for t in smallest]
     assert relative[0] < relative[1]  # the joint of smallest torque is fitted closer when weighted

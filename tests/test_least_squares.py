@@ -76,3 +76,20 @@ def test_joint_weighted_constants_equal_the_explicitly_weighted_solve():
     np.testing.assert_allclose(model.residual_rms_, np.sqrt(np.mean((tau - model.predict(data)) ** 2, axis=0)))
     with pytest.raises(ValueError, match="joint_weights must be 4 positive numbers"):
         fit_constants(structure, data, joint_weights=[1.0, 0.0, 1.0, 1.0])
+    assert joint_weights(np.zeros((10, 4))).tolist() == [1.0] * 4  # an exact fit: no joint to prefer
+    assert np.ptp(np.log10(joint_weights(np.array([[1.0, 0.0], [1.0, 0.0]])))) == pytest.approx(6)
+
+
+def test_weighted_least_squares_divides_each_joint_by_its_plain_residual():
+    from gfid_moo.identification.least_squares import fit_constants_weighted, joint_weights
+
+    structure = load_structure("scara_paper", 4)
+    rng = np.random.default_rng(2)
+    data = random_joint_data(300, 4, 2)
+    x = rng.normal(size=structure.n_unknowns)
+    data = with_torques(data, torques(structure, data, x) + rng.normal(size=(300, 4)) * [1.0, 0.1, 0.01, 0.001])
+    plain = fit_constants(structure, data)
+    expected = fit_constants(structure, data, joint_weights=joint_weights(data.tau - plain.predict(data)))
+    np.testing.assert_allclose(fit_constants_weighted(structure, data).x_, expected.x_)
+    errors = [np.abs(m.x_ - x).max() for m in (expected, plain)]
+    assert errors[0] < errors[1]  # joints of unequal noise: weighted least squares estimates better

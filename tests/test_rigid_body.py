@@ -123,7 +123,7 @@ def test_backbone_with_residuals_round_trips_through_a_model_file(tmp_path):
     assert load_model(tmp_path / "model.json").layout.structure == structure
 
 
-@pytest.mark.parametrize("weights", ["none", "rms"])
+@pytest.mark.parametrize("weights", ["none", "residual"])
 def test_baseline_command_reports_training_and_test_errors(tmp_path, capsys, weights):
     import json
 

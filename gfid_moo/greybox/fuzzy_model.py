@@ -185,22 +185,20 @@ class LeastSquaresFit:
     collinear with the rule biases). Every column of unknown u is scaled by the norm of u's constant
     column, so the ridge penalises consequents alike: a rule with little support in the training
     data is shrunk towards zero instead of being blown up. Unused columns are pinned to zero.
-    joint_weights(tau) -> (p,) weighs each joint's equations (None: all alike), e.g. by the error
-    measure's own per-joint scale, so that a wrist's small torques are fitted as closely as a shoulder's.
+    joint_weights (p,) multiply each joint's equations (None: all alike): weighted least squares.
     """
 
-    def __init__(self, ridge: float = 1e-8, joint_weights=None):
+    def __init__(self, ridge: float = 1e-8, joint_weights: np.ndarray | None = None):
         self.ridge = ridge
-        self.joint_weights = joint_weights
+        self.joint_weights = None if joint_weights is None else np.asarray(joint_weights, dtype=float)
 
     def _weights(self, tau: np.ndarray) -> np.ndarray:
-        """(p,) weight of each joint's equations on measured torques tau (K, p)."""
-        if self.joint_weights is None:
-            return np.ones(tau.shape[1])
-        return np.asarray(self.joint_weights(tau), dtype=float)
+        """(p,) weight of each joint's equations."""
+        return np.ones(tau.shape[1]) if self.joint_weights is None else self.joint_weights
 
-    @staticmethod
-    def _weighted_norm2(ws: Workspace, weights: np.ndarray) -> np.ndarray:
+    def _weighted_norm2(self, ws: Workspace, weights: np.ndarray) -> np.ndarray:
+        if self.joint_weights is None:  # the plain solve, bit for bit
+            return np.einsum("kpu,kpu->u", ws.w, ws.w)
         return np.einsum("kpu,kpu,p->u", ws.w, ws.w, weights**2)
 
     def columns(self, layout: FuzzyGreyBoxLayout, premise: TSKPopulation, fls_on: np.ndarray, ws: Workspace,

@@ -62,10 +62,12 @@ def relative_rms_error(predicted, measured) -> np.ndarray:
 
 
 def joint_weights(tau: np.ndarray, scale: str = "rms") -> np.ndarray:
-    """(p,) weights that make each joint's squared residuals count as an error measure counts them:
-    1 / rms(tau_j) ("rms": the relative RMS error) or 1 / sqrt(max |tau_j|) ("max": eq. (11))."""
+    """(p,) weights 1 / each joint's scale of tau (K, p): rms(tau_j) ("rms"; of residuals: the weighted least
+    squares of robot identification) or sqrt(max |tau_j|) ("max": eq. (11)); at most 1e6 times apart."""
     size = np.sqrt(np.mean(tau**2, axis=0)) if scale == "rms" else np.sqrt(np.abs(tau).max(axis=0))
-    return 1.0 / np.maximum(size, 1e-12 * max(size.max(), 1e-300))
+    if not size.max() > 0:
+        return np.ones(tau.shape[1])
+    return 1.0 / np.maximum(size, 1e-6 * size.max())
 
 
 def triangular_factor(chunks, scale: np.ndarray):
@@ -155,3 +157,10 @@ def fit_constants(
         column_scale_=solution.scale, rank_=solution.rank, n_samples_=data.n_samples,
         residual_rms_=np.sqrt(np.mean((solution.residual / weights) ** 2, axis=0)),
     )
+
+
+def fit_constants_weighted(structure: GreyBoxStructure, data: JointData, plain: ConstantModel | None = None) -> ConstantModel:
+    """The weighted least squares of robot identification: each joint's equations divided by its RMS residual
+    under the plain fit (`plain`, or fitted here), then fitted again."""
+    plain = fit_constants(structure, data) if plain is None else plain
+    return fit_constants(structure, data, joint_weights=joint_weights(data.tau - plain.predict(data)))

@@ -113,9 +113,10 @@ class ProblemDefinition:
     error: str = setting("identification.error", "relative_rms", str, ERROR_MEASURES)
     ridge: float = setting("identification.ridge", 1e-6, float)
     error_estimate: str = setting("identification.error_estimate", "loo", str, ERROR_ESTIMATES)
-    joint_weights: str = setting("identification.joint_weights", "error", str, JOINT_WEIGHTS,
-                                 doc="least-squares consequents: error = each joint's equations weighed as the "
-                                     "error weighs the joint (its torque scale); none = plain least squares")
+    joint_weights: str = setting("identification.joint_weights", "none", str, JOINT_WEIGHTS,
+                                 doc="least-squares consequents: each joint's equations weighed by 1 / its RMS "
+                                     "residual under the constants (residual), as the error weighs the joint "
+                                     "(error), or alike (none)")
     source: str = field(default="<defaults>", compare=False)
 
     @classmethod

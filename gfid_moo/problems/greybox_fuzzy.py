@@ -23,7 +23,7 @@ MUTATIONS = ("expressed", "bitflip")
 ERROR_MEASURES = ("relative_rms", "paper")
 OBJECTIVES = ("error", "mfs", "rules")
 ERROR_ESTIMATES = ("loo", "fit")
-JOINT_WEIGHTS = ("error", "none")
+JOINT_WEIGHTS = ("residual", "error", "none")
 MEMORY_BUDGET_FLOATS = 2**24  # 128 MiB of float64 work arrays per evaluated chunk of the population
 
 
@@ -37,11 +37,6 @@ def paper_error(tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
 def relative_rms_percent(tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
     """100 rms(e_j) / rms(tau_j) per joint, (..., p)."""
     return 100.0 * relative_rms_error(tau, measured)
-
-
-def joint_weights_of(error_measure: str):
-    """Per-joint weights of measured torques under which squared residuals sum as the error measure weighs them."""
-    return lambda tau: joint_weights(tau, "max" if error_measure == "paper" else "rms")
 
 
 class Decoded(NamedTuple):
@@ -74,8 +69,9 @@ class GreyBoxFuzzyProblem(Problem):
     error is by default measured on leave-one-sample-out predictions (error_estimate = "loo",
     PRESS: every sample predicted by the fit made without it; "fit" is the plain training error),
     and one constraint keeps the number of fitted columns at most max_columns (None: no limit).
-    joint_weights = "error" weighs each joint's equations in that solve as the error measure weighs the
-    joint (its torque scale), "none" fits all joints' equations alike (plain least squares).
+    joint_weights weighs each joint's equations in that solve: "residual" by 1 / the RMS residual of the
+    joint under the least-squares constants on the fit set (the weighted least squares of robot
+    identification), "error" as the error measure weighs the joint (its torque scale), "none" alike.
     The population is evaluated in chunks whose work arrays stay under MEMORY_BUDGET_FLOATS, so
     memory does not grow with population size times samples (a fit set too long for even one
     individual is also processed in chunks of samples, `chunk_samples`); n_threads chunks at a time (default:
@@ -86,7 +82,7 @@ class GreyBoxFuzzyProblem(Problem):
                  consequents: str = "lsq", encoding: str = "real", n_bits: int = 12, mutation: str = "expressed",
                  fls_switch: bool = True, error_measure: str = "relative_rms",
                  max_columns: int | None = None, ridge: float = 1e-6, error_estimate: str = "loo",
-                 joint_weights: str = "error", label: str = "greybox_fuzzy", n_threads: int | None = None):
+                 joint_weights: str = "none", label: str = "greybox_fuzzy", n_threads: int | None = None):
         _choice("consequents", consequents, CONSEQUENT_MODES)
         _choice("encoding", encoding, ENCODINGS)
         _choice("mutation", mutation, MUTATIONS)
@@ -106,7 +102,7 @@ class GreyBoxFuzzyProblem(Problem):
         self.error_measure, self.error_estimate, self.label = error_measure, error_estimate, label
         self.workspace = Workspace.of(layout, training)
         self.joint_weights = joint_weights
-        self.fit = LeastSquaresFit(ridge, joint_weights_of(error_measure) if joint_weights == "error" else None)
+        self.fit = LeastSquaresFit(ridge, self._joint_weights(joint_weights))
         self.max_columns = max_columns or training.n_samples * training.n_joints
         self.n_threads = min(2, os.cpu_count() or 1) if n_threads is None else int(n_threads)
         if self.n_threads < 1:
@@ -131,6 +127,14 @@ class GreyBoxFuzzyProblem(Problem):
             self.codec = None
             super().__init__(n_var=len(self.gene_lower), n_obj=3, n_ieq_constr=n_constr,
                              xl=self.gene_lower, xu=self.gene_upper, vtype=float)
+
+    def _joint_weights(self, mode: str) -> np.ndarray | None:
+        ws = self.workspace
+        if mode == "none":
+            return None
+        if mode == "error":
+            return joint_weights(ws.tau, "max" if self.error_measure == "paper" else "rms")
+        return joint_weights(ws.tau - np.einsum("kpu,u->kp", ws.w, self.constants))
 
     @property
     def n_genes(self) -> int:
