@@ -49,12 +49,18 @@ def test_an_offset_fls_of_the_velocity_learns_a_friction_curve():
     assert error(with_fls.tau) < 0.3 * error(constants.tau)
 
 
-def test_velocity_inputs_are_held_at_the_edge_of_the_data():
+def test_velocity_inputs_continue_beyond_the_data_with_the_scales_slope_at_its_edge():
     data = friction_data()
     layout = velocity_layout(data)
-    x = layout.normalise(np.zeros((3, 1)), np.array([[-10.0], [0.0], [10.0]]))
-    assert x.shape == (1, 3, 1)
-    assert x[0, 0, 0] == -1.0 and x[0, 2, 0] == 1.0
+    top = max(abs(layout.dq_lower[0]), abs(layout.dq_upper[0]))
+    h = 1e-6 * top
+    speeds = np.array([[-top - 1.0], [-top - h], [-top], [0.0], [top - h], [top], [top + h], [top + 1.0]])
+    x = layout.normalise(np.zeros((len(speeds), 1)), speeds)[0, :, 0]
+    assert x.shape == (8,) and x[3] == 0.0
+    np.testing.assert_allclose([x[2], x[5]], [-1.0, 1.0])
+    inside, outside = (x[5] - x[4]) / h, (x[6] - x[5]) / h
+    np.testing.assert_allclose(outside, inside, rtol=1e-4)  # the slope is continuous at the edge
+    np.testing.assert_allclose([x[0], x[7]], [-1.0 - outside, 1.0 + outside], rtol=1e-6)  # and linear beyond
 
 
 def test_velocity_inputs_are_refused_for_inertia_functions():

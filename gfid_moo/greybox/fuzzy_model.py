@@ -93,10 +93,15 @@ class FuzzyGreyBoxLayout:
             velocity = joints >= self.structure.n_joints
             if not velocity.any():
                 return x
-            # velocities: asinh scale about 0, fine where friction changes fastest; held at the data's edge
+            # velocities: asinh scale about 0, fine where friction changes fastest; beyond the data's speeds
+            # continued with its slope at the edge, so that an FLS keeps the viscous slope it carries there
             top = np.maximum(np.abs(lower[joints]), np.abs(upper[joints]))
             knee = VELOCITY_KNEE * top
-            x_v = np.clip(np.arcsinh(signal[:, joints] / knee) / np.arcsinh(1.0 / VELOCITY_KNEE), -1.0, 1.0)
+            speed = signal[:, joints]
+            norm = np.arcsinh(1.0 / VELOCITY_KNEE)
+            slope = 1.0 / (knee * np.sqrt(1.0 + (top / knee) ** 2) * norm)
+            beyond = np.sign(speed) * (1.0 + (np.abs(speed) - top) * slope)
+            x_v = np.where(np.abs(speed) > top, beyond, np.arcsinh(speed / knee) / norm)
             return np.where(velocity, x_v, x)
 
         if self.candidate_inputs is None:
