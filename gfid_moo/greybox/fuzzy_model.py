@@ -197,14 +197,19 @@ class LeastSquaresFit:
         self.ridge = ridge
         self.joint_weights = None if joint_weights is None else np.asarray(joint_weights, dtype=float)
 
-    def _weights(self, tau: np.ndarray) -> np.ndarray:
-        """(p,) weight of each joint's equations."""
-        return np.ones(tau.shape[1]) if self.joint_weights is None else self.joint_weights
-
-    def _weighted_norm2(self, ws: Workspace, weights: np.ndarray) -> np.ndarray:
+    def _weighted_norm2(self, ws: Workspace) -> np.ndarray:
+        """(n,) squared norm of every unknown's constant column, weighted."""
         if self.joint_weights is None:  # the plain solve, bit for bit
             return np.einsum("kpu,kpu->u", ws.w, ws.w)
-        return np.einsum("kpu,kpu,p->u", ws.w, ws.w, weights**2)
+        return np.einsum("kpu,kpu,p->u", ws.w, ws.w, self.joint_weights**2)
+
+    def _weighted_columns(self, layout, premise, fls_on, ws: Workspace, max_columns=None):
+        """(design matrices, targets, row weights) of the workspace's rows, each joint's rows weighted."""
+        weights = np.ones(ws.tau.shape[1]) if self.joint_weights is None else self.joint_weights
+        row_weight = np.tile(weights, ws.n_samples)
+        design = self.columns(layout, premise, fls_on, ws, max_columns)
+        np.multiply(design.a, row_weight[None, :, None], out=design.a)
+        return design, ws.tau.reshape(-1) * row_weight, row_weight
 
     def columns(self, layout: FuzzyGreyBoxLayout, premise: TSKPopulation, fls_on: np.ndarray, ws: Workspace,
                 max_columns: int | None = None) -> "DesignMatrices":
@@ -355,12 +360,8 @@ class LeastSquaresFit:
         if chunk_samples is not None and chunk_samples < ws.n_samples:
             return self._fit_by_sample_chunks(layout, premise, fls_on, ws, max_columns, chunk_samples)
         n_ind, n_c = fls_on.shape
-        weights = self._weights(ws.tau)
-        row_weight = np.tile(weights, ws.n_samples)
-        design = self.columns(layout, premise, fls_on, ws, max_columns)
-        np.multiply(design.a, row_weight[None, :, None], out=design.a)
-        _, scale = self._column_scale(design, self._weighted_norm2(ws, weights))
-        b = ws.tau.reshape(-1) * row_weight
+        design, b, row_weight = self._weighted_columns(layout, premise, fls_on, ws, max_columns)
+        _, scale = self._column_scale(design, self._weighted_norm2(ws))
         coef, loo = self.solve(design.a, b, design.n_built, scale, ws.tau.shape[1])
         tau = (np.einsum("nrc,nc->nr", design.a, coef) / row_weight).reshape((n_ind,) + ws.tau.shape)
         constants, consequents = self._unpack(layout, design, coef)
@@ -370,24 +371,15 @@ class LeastSquaresFit:
     def _fit_by_sample_chunks(self, layout, premise, fls_on, ws, max_columns, chunk_samples):
         n_ind = fls_on.shape[0]
         parts = [slice(start, start + chunk_samples) for start in range(0, ws.n_samples, chunk_samples)]
-        weights = self._weights(ws.tau)
-
-        def weighted(rows):
-            part = ws.rows(rows)
-            row_weight = np.tile(weights, part.n_samples)
-            design = self.columns(layout, premise, fls_on, part, max_columns)
-            np.multiply(design.a, row_weight[None, :, None], out=design.a)
-            return design, part.tau.reshape(-1) * row_weight, row_weight
-
         gram = rhs = design = None
         for rows in parts:
-            design, b, _ = weighted(rows)
+            design, b, _ = self._weighted_columns(layout, premise, fls_on, ws.rows(rows), max_columns)
             gram, rhs = _add_normal_equations(gram, rhs, design.a, b)
-        active, scale = self._column_scale(design, self._weighted_norm2(ws, weights))
+        active, scale = self._column_scale(design, self._weighted_norm2(ws))
         inverse, coef_scaled = self._normal_solution(gram, rhs, active, scale)
         tau, tau_loo = np.empty((n_ind,) + ws.tau.shape), np.empty((n_ind,) + ws.tau.shape)
         for rows in parts:
-            chunk, b, row_weight = weighted(rows)
+            chunk, b, row_weight = self._weighted_columns(layout, premise, fls_on, ws.rows(rows), max_columns)
             fitted, loo = self._press(chunk.a, b, scale, inverse, coef_scaled, ws.tau.shape[1])
             tau[:, rows] = (fitted / row_weight).reshape(n_ind, -1, ws.tau.shape[1])
             tau_loo[:, rows] = ((b - loo) / row_weight).reshape(n_ind, -1, ws.tau.shape[1])
@@ -401,14 +393,11 @@ class LeastSquaresFit:
         tau_loo=None. For the few models chosen after a search, on a training part of any length."""
         gram = rhs = design = None
         unknown_norm2 = np.zeros(layout.structure.n_unknowns)
-        weights = self._weights(data.tau)
         for start in range(0, data.n_samples, chunk_samples):
             ws = Workspace.of(layout, data.subset(slice(start, start + chunk_samples)))
-            row_weight = np.tile(weights, ws.n_samples)
-            design = self.columns(layout, premise, fls_on, ws)
-            np.multiply(design.a, row_weight[None, :, None], out=design.a)
-            gram, rhs = _add_normal_equations(gram, rhs, design.a, ws.tau.reshape(-1) * row_weight)
-            unknown_norm2 += self._weighted_norm2(ws, weights)
+            design, b, _ = self._weighted_columns(layout, premise, fls_on, ws)
+            gram, rhs = _add_normal_equations(gram, rhs, design.a, b)
+            unknown_norm2 += self._weighted_norm2(ws)
         active, scale = self._column_scale(design, unknown_norm2)
         _, coef_scaled = self._normal_solution(gram, rhs, active, scale)
         constants, consequents = self._unpack(layout, design, np.where(active, coef_scaled / scale, 0.0))

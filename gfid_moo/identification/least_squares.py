@@ -162,5 +162,7 @@ def fit_constants(
 def fit_constants_weighted(structure: GreyBoxStructure, data: JointData, plain: ConstantModel | None = None) -> ConstantModel:
     """The weighted least squares of robot identification: each joint's equations divided by its RMS residual
     under the plain fit (`plain`, or fitted here), then fitted again."""
-    plain = fit_constants(structure, data) if plain is None else plain
-    return fit_constants(structure, data, joint_weights=joint_weights(data.tau - plain.predict(data)))
+    blocks = regressor_blocks(structure, data)  # built once for both fits
+    plain = fit_constants(structure, data, blocks=blocks) if plain is None else plain
+    residual = data.tau - blocks @ plain.x_
+    return fit_constants(structure, data, blocks=blocks, joint_weights=joint_weights(residual))
