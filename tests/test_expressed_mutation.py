@@ -5,7 +5,7 @@ import pytest
 from gfid_moo import GreyBoxFuzzyProblem
 from gfid_moo.algorithms.factory import make_algorithm
 from gfid_moo.coding.gray_problem import GrayCodedProblem
-from gfid_moo.operators.mutation import ExpressedBitflipMutation, expressed_bits
+from gfid_moo.operators.mutation import ExpressedBitflipMutation, born_fls, expressed_bits
 from gfid_moo.operators.sampling import GridSampling
 
 from test_greybox_fuzzy import make_layout, uniform_data
@@ -45,16 +45,59 @@ def test_flipping_a_bit_that_is_not_expressed_leaves_the_objectives_unchanged(co
     assert changed > 0.2 * 20 * len(X)  # most expressed flips do change the model
 
 
-def test_the_mutation_flips_only_expressed_bits_about_flips_times_per_child():
-    problem = _problem()
+@pytest.mark.parametrize("consequents, fls_switch", [("evolve", False), ("lsq", True)])
+def test_the_mutation_flips_only_expressed_bits_about_flips_times_per_child(consequents, fls_switch):
+    problem = _problem(consequents, fls_switch)
     X = np.repeat(_individuals(problem, 4), 50, axis=0)
     expressed = expressed_bits(problem, X)
     Y = ExpressedBitflipMutation(flips=2.0)._do(problem, X, random_state=np.random.default_rng(5))
-    flipped = X ^ Y
-    assert not np.any(flipped & ~expressed)
+    no_birth = np.all(born_fls(problem, problem.genes(X), problem.genes(Y)) == problem.genes(Y), axis=1)
+    assert no_birth.mean() > 0.5
+    flipped = X[no_birth] ^ Y[no_birth]
+    assert not np.any(flipped & ~expressed[no_birth])
     assert 1.5 < flipped.sum(axis=1).mean() < 2.5
     again = ExpressedBitflipMutation(flips=2.0)._do(problem, X, random_state=np.random.default_rng(5))
     np.testing.assert_array_equal(Y, again)
+
+
+def _fls_genes(problem, genes, c):
+    return genes.reshape(len(genes), len(problem.layout.candidates), -1)[:, c]
+
+
+def test_an_fls_switched_on_is_born_on_that_input_at_its_constant():
+    problem = _problem()
+    tsk = problem.layout.tsk
+    X = _individuals(problem, 12)
+    genes = problem.genes(X)
+    decoded = problem.decode_genes(genes)
+    off = ~decoded.fls.mf_on.reshape(len(X), len(problem.layout.candidates), -1).any(axis=2)
+    i, c = (int(v[0]) for v in np.nonzero(off))
+    switch_on = genes.copy()
+    mf = 2  # the first MF of input 2 (flat index 2: input 1 has two MFs)
+    _fls_genes(problem, switch_on, c)[i, 3 * mf + 2] = 1.0
+    born = born_fls(problem, genes[i:i + 1], switch_on[i:i + 1])
+    fls = problem.decode_genes(born).fls[[c]]
+    assert fls.mf_on[0, 1].sum() == tsk.n_mfs[1] and fls.mf_on[0].sum() == tsk.n_mfs[1]  # every MF of input 2 only
+    np.testing.assert_allclose(np.sort(fls.centres[0, 1, :tsk.n_mfs[1]]), np.linspace(-1, 1, tsk.n_mfs[1]))
+    assert np.all(fls.rule_weight[0] == 1) and not np.any(fls.consequents)
+    decoded = problem.decode_genes(np.concatenate([genes[i:i + 1], born]))
+    predicted = problem.torques(decoded, problem.workspace)
+    error = problem.error(predicted.tau, problem.workspace.tau)
+    assert error[1] == pytest.approx(error[0], rel=1e-12)  # born at its constant: the error is unchanged
+    assert problem._structure(decoded, predicted.used)[0][1] > problem._structure(decoded, predicted.used)[0][0]
+    Y = problem.codec.encode(born)
+    mutated = ExpressedBitflipMutation(flips=1e-9)._do(problem, problem.codec.encode(switch_on[i:i + 1]),
+                                                       random_state=np.random.default_rng(0))
+    np.testing.assert_array_equal(mutated, problem.codec.encode(switch_on[i:i + 1]))  # no flip, no birth
+    np.testing.assert_array_equal(born_fls(problem, born, born), born)  # an FLS already on is not reborn
+    assert Y.shape == (1, problem.n_var)
+
+
+def test_lsq_mode_has_no_births():
+    problem = _problem("lsq", True)
+    genes = problem.genes(_individuals(problem, 6))
+    flipped = genes[::-1].copy()
+    np.testing.assert_array_equal(born_fls(problem, genes, flipped), flipped)
 
 
 def test_a_switch_gene_expresses_only_its_sign_bit():

@@ -1,3 +1,3 @@
-from .expressed import ExpressedBitflipMutation, expressed_bits
+from .expressed import ExpressedBitflipMutation, born_fls, expressed_bits
 
-__all__ = ["ExpressedBitflipMutation", "expressed_bits"]
+__all__ = ["ExpressedBitflipMutation", "born_fls", "expressed_bits"]

@@ -7,6 +7,13 @@ that is over 98 % of the 15,840 bits, so a flip of 1 / n_var per bit almost neve
 use. `ExpressedBitflipMutation` flips each *expressed* bit with probability flips / (expressed bits of the
 individual): the same bit-flip operator on the bits that matter. Unexpressed genes are still inherited, so an
 MF switched on later finds the values its lineage carried.
+
+When consequents are genes, a flip that switches on an MF of an FLS that had none gives birth to an FLS as
+`GridSampling` draws one: every MF of that input on, evenly spaced, rule weights 1, consequents 0 (to the
+code's resolution), so the new FLS starts at its constant (section 5: FLSs and constants evolve together). One
+MF alone is one linear rule, and a second one, with the place and consequents its lineage left, mostly spoils
+the fit: on `scara_paper.toml` (mpga, 100,000 evaluations, seeds 100-102) the paper's GA reached a best error of
+8.3-11.9 without births and chose D11 of q2 in no seed; with births 5.1-5.7, D11 and D12 of q2 in all three.
 """
 from __future__ import annotations
 
@@ -14,6 +21,7 @@ import numpy as np
 from pymoo.core.mutation import Mutation
 
 from gfid_moo.coding.gray_problem import unwrapped
+from gfid_moo.operators.sampling.grid import full_grid
 
 
 def _grey_box(problem):
@@ -60,16 +68,45 @@ def expressed_bits(problem, X) -> np.ndarray:
     sign is its most significant bit, the others are not expressed)."""
     grey = _grey_box(problem)
     X = np.atleast_2d(X)
-    genes = problem.decode(X) if grey is not problem else grey.genes(X)
+    genes = _gene_values(problem, grey, X)
     n_bits = problem.codec.n_bits
     bits = np.repeat(expressed_genes(grey, genes), n_bits, axis=1).reshape(len(X), -1, n_bits)
     bits[:, switch_genes(grey), 1:] = False
     return bits.reshape(len(X), -1)
 
 
+def _gene_values(problem, grey, X) -> np.ndarray:
+    return problem.decode(X) if grey is not problem else grey.genes(X)
+
+
+def born_fls(problem, before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """Real genes `after` (N, n_genes) in which every FLS that had no MF on in `before` and has some on now is
+    reborn as a grid FLS on the inputs of those MFs: all their MFs on, evenly spaced (`full_grid`), rule weights
+    1, consequents 0 (evolve mode; in lsq mode the consequents are fitted and `after` is returned)."""
+    if problem.consequents != "evolve":
+        return after
+    tsk, n_c = problem.layout.tsk, len(problem.layout.candidates)
+    was_on = problem.decode_genes(before).fls.mf_on.reshape(len(before), n_c, -1).any(axis=2)
+    now_on = problem.decode_genes(after).fls.mf_on.reshape(len(after), n_c, tsk.n_inputs, tsk.kmax).any(axis=3)
+    born = ~was_on & now_on.any(axis=2)
+    if not born.any():
+        return after
+    genes = after.reshape(len(after), n_c, -1).copy()
+    offset = 1 if problem.fls_switch else 0
+    grid = full_grid(problem, genes[0])
+    weights = slice(offset + 3 * tsk.max_n_mfs, offset + 3 * tsk.max_n_mfs + tsk.n_rules)
+    for i, c in zip(*np.nonzero(born)):
+        mfs = np.flatnonzero(now_on[i, c][tsk.mf_input])  # the MFs of every input now on
+        for part in range(3):  # centre, spread, switch
+            genes[i, c, offset + 3 * mfs + part] = grid[c, offset + 3 * mfs + part]
+        genes[i, c, weights] = 1.0
+        genes[i, c, weights.stop:] = 0.0
+    return genes.reshape(after.shape)
+
+
 class ExpressedBitflipMutation(Mutation):
     """Each expressed bit (see `expressed_bits`) flips with probability flips / (expressed bits of the
-    individual); for Gray-coded grey-box problems."""
+    individual); for Gray-coded grey-box problems. In evolve mode an FLS switched on is born (`born_fls`)."""
 
     def __init__(self, flips: float = 1.0, prob: float = 1.0):
         super().__init__(prob=prob)
@@ -80,4 +117,12 @@ class ExpressedBitflipMutation(Mutation):
     def _do(self, problem, X, random_state=None, **kwargs):
         expressed = expressed_bits(problem, X)
         rate = self.flips / np.maximum(expressed.sum(axis=1, keepdims=True), 1)
-        return np.asarray(X, bool) ^ (expressed & (random_state.random(X.shape) < rate))
+        Y = np.asarray(X, bool) ^ (expressed & (random_state.random(X.shape) < rate))
+        grey = _grey_box(problem)
+        if grey.consequents != "evolve":
+            return Y
+        before, after = _gene_values(problem, grey, X), _gene_values(problem, grey, Y)
+        reborn = born_fls(grey, before, after)
+        changed = np.flatnonzero(np.any(reborn != after, axis=1))
+        Y[changed] = problem.codec.encode(reborn[changed])
+        return Y
