@@ -6,6 +6,7 @@ from gfid_moo import GreyBoxFuzzyProblem
 from gfid_moo.algorithms.factory import make_algorithm
 from gfid_moo.coding.gray_problem import GrayCodedProblem
 from gfid_moo.operators.mutation import ExpressedBitflipMutation, born_fls, expressed_bits
+from gfid_moo.fuzzy import evaluate
 from gfid_moo.operators.sampling import GridSampling
 
 from test_greybox_fuzzy import make_layout, uniform_data
@@ -91,6 +92,24 @@ def test_an_fls_switched_on_is_born_on_that_input_at_its_constant():
     np.testing.assert_array_equal(mutated, problem.codec.encode(switch_on[i:i + 1]))  # no flip, no birth
     np.testing.assert_array_equal(born_fls(problem, born, born), born)  # an FLS already on is not reborn
     assert Y.shape == (1, problem.n_var)
+
+
+def test_an_input_switched_on_splits_the_rules_and_leaves_the_fls_output_unchanged():
+    problem = _problem()
+    genes = problem.genes(_individuals(problem, 12))
+    decoded = problem.decode_genes(genes)
+    n_c = len(problem.layout.candidates)
+    relevant = decoded.fls.input_relevant.reshape(len(genes), n_c, -1)
+    used = decoded.fls_on & ~decoded.fls.is_constant.reshape(len(genes), n_c)
+    i, c = next((i, c) for i, c in zip(*np.nonzero(used)) if not relevant[i, c, 1])
+    grown = genes.copy()
+    _fls_genes(problem, grown, c)[i, 3 * 2 + 2] = 1.0  # the first MF of input 2 on
+    born = born_fls(problem, genes[i:i + 1], grown[i:i + 1])
+    before, after = problem.decode_genes(genes[i:i + 1]).fls[[c]], problem.decode_genes(born).fls[[c]]
+    assert after.mf_on[0, 1].all() and after.rule_active.sum() == 2 * before.rule_active.sum()
+    x = np.random.default_rng(4).uniform(-1, 1, (50, problem.layout.tsk.n_inputs))
+    np.testing.assert_allclose(evaluate(after, x, gradient=False).f, evaluate(before, x, gradient=False).f,
+                               rtol=1e-10, atol=1e-12)
 
 
 def test_lsq_mode_has_no_births():

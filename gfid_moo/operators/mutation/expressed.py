@@ -6,14 +6,16 @@ significant bit of a switch gene (its sign is all that is decoded), change nothi
 that is over 98 % of the 15,840 bits, so a flip of 1 / n_var per bit almost never reaches a consequent of an FLS in
 use. `ExpressedBitflipMutation` flips each *expressed* bit with probability flips / (expressed bits of the
 individual): the same bit-flip operator on the bits that matter. Unexpressed genes are still inherited, so an
-MF switched on later finds the values its lineage carried.
+MF switched on beside MFs of its input finds the values its lineage carried.
 
-When consequents are genes, a flip that switches on an MF of an FLS that had none gives birth to an FLS as
-`GridSampling` draws one: every MF of that input on, evenly spaced, rule weights 1, consequents 0 (to the
-code's resolution), so the new FLS starts at its constant (section 5: FLSs and constants evolve together). One
-MF alone is one linear rule, and a second one, with the place and consequents its lineage left, mostly spoils
-the fit: on `scara_paper.toml` (mpga, 100,000 evaluations, seeds 100-102) the paper's GA reached a best error of
-8.3-11.9 without births and chose D11 of q2 in no seed; with births 5.1-5.7, D11 and D12 of q2 in all three.
+When consequents are genes, a flip that switches on the first MF of an input gives birth to that input as
+`GridSampling` draws one: every MF of the input on, evenly spaced. The rules it splits copy the weight and
+consequents of the rule they come from, so the FLS's output is unchanged; an FLS born from none starts at its
+constant (rule weights 1, consequents 0 to the code's resolution; section 5: FLSs and constants evolve
+together). One MF alone on a new input is one linear rule, and a second one brings the place and consequents
+its lineage left: either mostly spoils the fit before it can pay. On `scara_paper.toml` (`studies/paper_ga.py`,
+mpga, 300,000 evaluations, 11 seeds) the median best error was 8.72 without births, 5.02 with births of whole
+FLSs only and 4.61 with births of inputs; the chosen model had D11 and D12 of q2 in 3, 6 and 11 of 11 seeds.
 """
 from __future__ import annotations
 
@@ -80,33 +82,46 @@ def _gene_values(problem, grey, X) -> np.ndarray:
 
 
 def born_fls(problem, before: np.ndarray, after: np.ndarray) -> np.ndarray:
-    """Real genes `after` (N, n_genes) in which every FLS that had no MF on in `before` and has some on now is
-    reborn as a grid FLS on the inputs of those MFs: all their MFs on, evenly spaced (`full_grid`), rule weights
-    1, consequents 0 (evolve mode; in lsq mode the consequents are fitted and `after` is returned)."""
+    """Real genes `after` (N, n_genes) in which every FLS input that had no MF on in `before` and has some on now
+    is born: all its MFs on, evenly spaced (`full_grid`). The rules it splits copy the weight and consequents of
+    the rule they come from (slope 0 on the new input), so the FLS's output is unchanged; an FLS born from none
+    gets rule weights 1 and consequents 0 (at its constant). Evolve mode only: in lsq mode `after` is returned."""
     if problem.consequents != "evolve":
         return after
     tsk, n_c = problem.layout.tsk, len(problem.layout.candidates)
-    was_on = problem.decode_genes(before).fls.mf_on.reshape(len(before), n_c, -1).any(axis=2)
-    now_on = problem.decode_genes(after).fls.mf_on.reshape(len(after), n_c, tsk.n_inputs, tsk.kmax).any(axis=3)
-    born = ~was_on & now_on.any(axis=2)
-    if not born.any():
+    shape = (len(after), n_c, tsk.n_inputs, tsk.kmax)
+    was_on = problem.decode_genes(before).fls.mf_on.reshape(shape).any(axis=3)
+    now_on = problem.decode_genes(after).fls.mf_on.reshape(shape).any(axis=3)
+    new_input = ~was_on & now_on  # (N, n_c, n)
+    if not new_input.any():
         return after
     genes = after.reshape(len(after), n_c, -1).copy()
     offset = 1 if problem.fls_switch else 0
     grid = full_grid(problem, genes[0])
     weights = slice(offset + 3 * tsk.max_n_mfs, offset + 3 * tsk.max_n_mfs + tsk.n_rules)
-    for i, c in zip(*np.nonzero(born)):
-        mfs = np.flatnonzero(now_on[i, c][tsk.mf_input])  # the MFs of every input now on
+    n_cols = tsk.n_inputs + 1
+    for i, c in zip(*np.nonzero(new_input.any(axis=2))):
+        mfs = np.flatnonzero(new_input[i, c][tsk.mf_input])  # every MF of the inputs born
         for part in range(3):  # centre, spread, switch
             genes[i, c, offset + 3 * mfs + part] = grid[c, offset + 3 * mfs + part]
-        genes[i, c, weights] = 1.0
-        genes[i, c, weights.stop:] = 0.0
+        consequents = genes[i, c, weights.stop:].reshape(tsk.n_rules, n_cols)
+        if not was_on[i, c].any():
+            genes[i, c, weights] = 1.0
+            consequents[:] = 0.0
+        else:  # rule (.., j on a new input, ..) is split from rule (.., 0, ..), the one active before
+            born = new_input[i, c]
+            parent_grid = np.where(born[None, :], 0, tsk.rule_grid)
+            parent = np.ravel_multi_index(parent_grid.T, tsk.n_mfs)
+            genes[i, c, weights] = genes[i, c, weights][parent]
+            consequents[:] = consequents[parent]
+            consequents[:, 1:][:, born] = 0.0
+        genes[i, c, weights.stop:] = consequents.reshape(-1)
     return genes.reshape(after.shape)
 
 
 class ExpressedBitflipMutation(Mutation):
     """Each expressed bit (see `expressed_bits`) flips with probability flips / (expressed bits of the
-    individual); for Gray-coded grey-box problems. In evolve mode an FLS switched on is born (`born_fls`)."""
+    individual); for Gray-coded grey-box problems. In evolve mode an input switched on is born (`born_fls`)."""
 
     def __init__(self, flips: float = 1.0, prob: float = 1.0):
         super().__init__(prob=prob)
