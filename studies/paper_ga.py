@@ -5,7 +5,7 @@
 The paper's multi-population GA (mpga, 4 subpopulations of 10) on the paper's structure and section-4 training
 set, 11 seeds, in two modes that minimise the same objective (eq. 11 on the fit set, plus the structure ratios):
   evolve  problems/scara_paper.toml: Gray-coded consequents as genes (the paper), bit flips on the expressed bits,
-          an FLS switched on born on that input at its constant
+          an input switched on born with all its MFs (a new FLS at its constant; gfid_moo.operators.mutation)
   lsq     problems/scara_paper_lsq.toml: premises and structure as genes, consequents by least squares
 Per run: the best error after every generation, the chosen model (simplest within 5 % of the best validation
 error, refitted on training + validation), its FLSs and their inputs, and its relative RMS error per joint on the
