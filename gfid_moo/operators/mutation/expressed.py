@@ -69,12 +69,13 @@ def expressed_bits(problem, X) -> np.ndarray:
     """(N, n_var) bool: bits of Gray-coded chromosomes X whose flip can change the model (a switch gene's
     sign is its most significant bit, the others are not expressed)."""
     grey = _grey_box(problem)
-    X = np.atleast_2d(X)
-    genes = _gene_values(problem, grey, X)
-    n_bits = problem.codec.n_bits
-    bits = np.repeat(expressed_genes(grey, genes), n_bits, axis=1).reshape(len(X), -1, n_bits)
+    return _expressed_bits_of(grey, _gene_values(problem, grey, np.atleast_2d(X)), problem.codec.n_bits)
+
+
+def _expressed_bits_of(grey, genes: np.ndarray, n_bits: int) -> np.ndarray:
+    bits = np.repeat(expressed_genes(grey, genes), n_bits, axis=1).reshape(len(genes), -1, n_bits)
     bits[:, switch_genes(grey), 1:] = False
-    return bits.reshape(len(X), -1)
+    return bits.reshape(len(genes), -1)
 
 
 def _gene_values(problem, grey, X) -> np.ndarray:
@@ -104,7 +105,7 @@ def born_fls(problem, before: np.ndarray, after: np.ndarray) -> np.ndarray:
         mfs = np.flatnonzero(new_input[i, c][tsk.mf_input])  # every MF of the inputs born
         for part in range(3):  # centre, spread, switch
             genes[i, c, offset + 3 * mfs + part] = grid[c, offset + 3 * mfs + part]
-        consequents = genes[i, c, weights.stop:].reshape(tsk.n_rules, n_cols)
+        consequents = genes[i, c, weights.stop:].reshape(tsk.n_rules, n_cols)  # a view: written in place
         if not was_on[i, c].any():
             genes[i, c, weights] = 1.0
             consequents[:] = 0.0
@@ -115,7 +116,6 @@ def born_fls(problem, before: np.ndarray, after: np.ndarray) -> np.ndarray:
             genes[i, c, weights] = genes[i, c, weights][parent]
             consequents[:] = consequents[parent]
             consequents[:, 1:][:, born] = 0.0
-        genes[i, c, weights.stop:] = consequents.reshape(-1)
     return genes.reshape(after.shape)
 
 
@@ -130,13 +130,14 @@ class ExpressedBitflipMutation(Mutation):
         self.flips = float(flips)
 
     def _do(self, problem, X, random_state=None, **kwargs):
-        expressed = expressed_bits(problem, X)
+        grey = _grey_box(problem)
+        before = _gene_values(problem, grey, X)
+        expressed = _expressed_bits_of(grey, before, problem.codec.n_bits)
         rate = self.flips / np.maximum(expressed.sum(axis=1, keepdims=True), 1)
         Y = np.asarray(X, bool) ^ (expressed & (random_state.random(X.shape) < rate))
-        grey = _grey_box(problem)
         if grey.consequents != "evolve":
             return Y
-        before, after = _gene_values(problem, grey, X), _gene_values(problem, grey, Y)
+        after = _gene_values(problem, grey, Y)
         reborn = born_fls(grey, before, after)
         changed = np.flatnonzero(np.any(reborn != after, axis=1))
         Y[changed] = problem.codec.encode(reborn[changed])
