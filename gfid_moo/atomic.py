@@ -109,3 +109,26 @@ def write_text_atomic(path, text: str) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_text(text)
     return Path(path)
+
+
+def json_text(value, indent: int | None = None) -> str:
+    """JSON with non-finite numbers as null (json.dumps would print Infinity/NaN, which is not JSON) and numpy
+    scalars and arrays as numbers and lists."""
+    import json
+
+    import numpy as np
+
+    def clean(v):
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple, np.ndarray)):
+            return [clean(x) for x in v]
+        if isinstance(v, (bool, np.bool_)):
+            return bool(v)
+        if isinstance(v, (int, np.integer)):
+            return int(v)
+        if isinstance(v, (float, np.floating)):
+            return float(v) if np.isfinite(v) else None
+        return v
+
+    return json.dumps(clean(value), allow_nan=False, indent=indent)

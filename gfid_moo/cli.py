@@ -109,18 +109,10 @@ def cmd_simulate(args) -> int:
     return 0
 
 
-def _json(value) -> str:
-    """JSON with non-finite numbers as null: json.dumps would print Infinity/NaN, which is not JSON."""
-    def clean(v):
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [clean(x) for x in v]
-        if isinstance(v, (float, np.floating)):
-            return float(v) if np.isfinite(v) else None
-        return v
+def _json(value, indent: int | None = None) -> str:
+    from gfid_moo.atomic import json_text
 
-    return json.dumps(clean(value), allow_nan=False)
+    return json_text(value, indent)
 
 
 def add_data_arguments(command, problem_file: bool = False) -> None:
@@ -152,6 +144,18 @@ def add_data_arguments(command, problem_file: bool = False) -> None:
                        help=f"test part: START <= t < STOP [s] of each file, training the rest ({default('test_window')})")
     group.add_argument("--test-fraction", type=float, nargs=2, default=None, metavar=("START", "STOP"),
                        help=f"test part as fractions of each file's duration ({default('test_fraction')})")
+    add_column_arguments(group, problem_file)
+
+
+def add_column_arguments(group, problem_file: bool = False) -> None:
+    """--columns and --time-scale: how the files name their columns and what unit their t is in."""
+    where = "the problem file's data.columns, else " if problem_file else ""
+    group.add_argument("--columns", default=None, metavar="MAP",
+                       help="the files' column names, e.g. 't=Time,q=Position{i},dq=Velocity{i},tau=Torque{i}' "
+                            f"({{i}}: the joint number; other columns are ignored; default: {where}t, q1.., dq1.., "
+                            "[ddq1..], tau1..)")
+    group.add_argument("--time-scale", type=float, default=None,
+                       help=f"seconds per unit of the files' t, e.g. 0.001 for milliseconds (default: {where}1)")
 
 
 def data_arguments(args) -> dict:
@@ -210,12 +214,16 @@ def cmd_lsq(args) -> int:
 
 
 def cmd_baseline(args) -> int:
-    """The classical fit: base parameters of the URDF's rigid-body regressor and friction, by least squares."""
+    """The URDF model, the classical fit (base parameters and friction by least squares) and the physically
+    consistent fit (every body's parameters, regularised toward the URDF), side by side."""
     from gfid_moo.atomic import check_output_dir, write_text_atomic
     from gfid_moo.data.files import read_joint_data
     from gfid_moo.greybox.model_file import constant_model, save_model
+    from gfid_moo.greybox.regressor import torques
     from gfid_moo.greybox.structure import load_structure
-    from gfid_moo.identification.least_squares import fit_constants, fit_constants_weighted, relative_rms_error
+    from gfid_moo.identification.backbone import fit_backbone, mark_unmeasured, urdf_torque
+    from gfid_moo.identification.least_squares import fit_constants, fit_constants_weighted
+    from gfid_moo.problems.greybox_fuzzy import joint_errors
 
     out = check_output_dir(args.out) if args.out else None
     data, test = read_data_arguments(args)
@@ -223,30 +231,63 @@ def cmd_baseline(args) -> int:
         if test is not None:
             raise ValueError("give --test or a test window (--test-window, --test-fraction), not both")
         options = LogOptions(**{**data_arguments(args), "test_window": None, "test_fraction": None})
-        test = read_joint_data(args.test, n_joints=data.n_joints, options=options)
+        test = read_joint_data(args.test, n_joints=data.n_joints, options=options, measured_torque=True)
     structure = load_structure("rigid_body", data.n_joints, args.urdf, _friction_terms(args.friction))
-    model = fit_constants(structure, data) if args.weights == "none" else fit_constants_weighted(structure, data)
-    errors = {"training": 100 * model.residual_rms_ / np.sqrt(np.mean(data.tau ** 2, axis=0))}  # no second pass
-    if test is not None:
-        errors["test"] = 100 * relative_rms_error(model.predict(test), test.tau)
+    before = len(data.meta.get("notes", []))
+    data = mark_unmeasured(structure, data)
+    for note in data.meta.get("notes", [])[before:]:
+        print(note, file=sys.stderr)
+    test = None if test is None else test.with_measured(data.measured)
+    weighted = args.weights == "residual"
+    classical = (fit_constants_weighted(structure, data, min_norm=True) if weighted else
+                 fit_constants(structure, data, joint_weights=data.measured.astype(float), min_norm=True))
+    consistent = fit_backbone(structure, data, joint_weights=args.weights)
+    parts = {"training": data, "test": test}
+    fits = {"urdf": lambda d: urdf_torque(structure, d),
+            "classical": lambda d: torques(structure, d, classical.x_),
+            "consistent": lambda d: torques(structure, d, consistent.x_)}
+    rows = {name: {f"{part}_rel_rms_percent": joint_errors(predict(d), d).tolist()
+                   for part, d in parts.items() if d is not None} for name, predict in fits.items()}
+    n_constants = len(structure.constant_indices)
     summary = {"robot": args.urdf, "friction": args.friction, "weights": args.weights,
-               "n_base_parameters": len(structure.rigid_body.columns),
-               "n_unknowns": structure.n_unknowns, "cond": model.cond_,
+               "n_base_parameters": len(structure.rigid_body.columns), "n_unknowns": structure.n_unknowns,
+               "cond": classical.cond_, "rank": classical.rank_,
+               "unmeasured_torques": data.meta.get("unmeasured_torques", []),
                "samples": {"training": data.n_samples, "test": 0 if test is None else test.n_samples},
-               **{f"{part}_rel_rms_percent": e.tolist() for part, e in errors.items()}}
+               "models": rows, "consistent": consistent.report(),
+               **rows["consistent"]}  # the errors of model.json
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        save_model(constant_model(structure, model.x_, data.q.min(axis=0), data.q.max(axis=0)), out / "model.json",
-                   meta={"command": "baseline", "data": ", ".join(args.data), **summary})
+        ranges = (data.q.min(axis=0), data.q.max(axis=0))
+        meta = {"command": "baseline", "data": ", ".join(args.data)}
+        save_model(constant_model(structure, consistent.x_, *ranges), out / "model.json",
+                   meta={**meta, "fit": "consistent", "physical_parameters": consistent.physical_parameters()})
+        save_model(constant_model(structure, classical.x_, *ranges), out / "classical_model.json",
+                   meta={**meta, "fit": "classical"})
         write_text_atomic(out / "baseline.json", _json(summary) + "\n")
     if args.json:
         print(_json(summary))
         return 0
-    print(f"classical fit on {args.urdf}: {summary['n_base_parameters']} base parameters + friction "
-          f"({args.friction}), {structure.n_unknowns} unknowns, cond {model.cond_:.4g}, "
+    rank = "" if classical.rank_ == n_constants else \
+        f", rank {classical.rank_} < {n_constants}: the minimum-norm solution"
+    print(f"{args.urdf}: {summary['n_base_parameters']} base parameters + friction ({args.friction}), "
+          f"{structure.n_unknowns} unknowns, cond {classical.cond_:.4g}{rank}; "
           f"{'plain least squares' if args.weights == 'none' else 'joints weighted by 1 / RMS residual'}")
-    for part, e in errors.items():
-        print(f"  {part:8s} relative RMS error per joint [%]: " + " ".join(f"{v:.3g}" for v in e))
+    report = consistent.report()
+    labels = {"urdf": "URDF model, no fit", "classical": "classical fit (least squares)",
+              "consistent": f"consistent fit (gamma {report['gamma']:.3g}, held-out error "
+                            f"{100 * report['cv_error']:.3g} +- {100 * report['cv_spread']:.2g} % over "
+                            f"{report['folds']} folds)"}
+    for name, row in rows.items():
+        print(f"  {labels[name]}")
+        for key, values in row.items():
+            shown = " ".join("no measurement" if not np.isfinite(v) else f"{v:.3g}" for v in values)
+            print(f"    {key.split('_')[0]:8s} relative RMS error per joint [%]: {shown}")
+    undetermined = report["undetermined"]
+    if undetermined:
+        first = ", ".join(f"{w:+.2f} {n}" for n, w in undetermined[0]["combination"].items())
+        print(f"  the data leave {len(undetermined)} combinations of the constants to the URDF's values "
+              f"(the least determined: {first}; all in baseline.json)")
     return 0
 
 
@@ -321,16 +362,27 @@ def cmd_identify(args) -> int:
           f"{problem.consequents} consequents, {problem.encoding} encoding, {problem.n_var} variables",
           file=sys.stderr)
     result = identify(problem, args.algorithm, args.seed, args.evals, args.pop_size, args.tolerance,
-                      verbose=not args.quiet, refit=built.refit, validation=built.validation, test=built.test,
-                      final=built.final, checkpoint=checkpoint)
+                      verbose=not args.quiet, checkpoint=checkpoint, **built.parts())
     out.mkdir(parents=True, exist_ok=True)
     write_table(result.pareto_table(), out / "pareto.csv")
+    fitted_on = built.members.data if built.members is not None and built.members.chooses else built.refit
     constants_only = member_errors([problem.constant_model()], {
-        "training": built.refit, "validation": built.validation, "test": built.test}).iloc[0]
+        "training": fitted_on, "validation": built.validation, "test": built.test}).iloc[0]
+    if result.chosen_on == "cross-validation":
+        fitted = (f"every member fitted on the training and validation parts ({fitted_on.n_samples} samples), "
+                  f"scored by its mean error on {built.folds.n_held} held-out folds")
+    else:
+        fitted = ("training, validation: refitted on the training part; test: the model file, refitted "
+                  f"on {built.final.n_samples} samples (training and validation parts)")
     chosen = {"F": result.F[result.chosen].tolist(), "fls": result.model.fls_names,
-              "rule": f"fewest MFs + rules within {args.tolerance:.0%} of the best {result.chosen_on} error",
-              "errors": "training, validation: refitted on the training part; test: the model file, refitted "
-                        f"on {built.final.n_samples} samples (training and validation parts)"}
+              "rule": f"fewest MFs + rules within {args.tolerance:.0%} of the best {result.chosen_on} error, "
+                      "with a positive definite mass matrix",
+              "errors": fitted, "mass_matrix": None if result.mass_matrix is None else result.mass_matrix.as_dict()}
+    if result.fallback:
+        chosen["fallback"] = result.fallback
+    row = result.errors.iloc[result.chosen]
+    if "cv_error_percent" in row:
+        chosen.update(cv_error_percent=float(row["cv_error_percent"]), cv_spread_percent=float(row["cv_spread_percent"]))
     errors = result.chosen_errors()
     chosen.update({f"{part}_rel_rms_percent": values for part, values in errors.items()})
     summary = {
@@ -339,17 +391,22 @@ def cmd_identify(args) -> int:
                     "validation": built.validation.n_samples, "reduced": n_reduced, "fit": built.fit.n_samples,
                     "refit": built.refit.n_samples, "final": built.final.n_samples,
                     "test": 0 if built.test is None else built.test.n_samples},
+        "unmeasured_torques": built.data.meta.get("unmeasured_torques", []),
         "max_columns": problem.max_columns,
         "chosen": chosen,
         "constants_only": {f"{part}_rel_rms_percent": [float(constants_only[c]) for c in constants_only.index
                                                        if c.startswith(f"{part}_")] for part in errors},
     }
+    if built.backbone is not None:
+        summary["backbone"] = built.backbone.report()
+        if built.members is not None and result.fallback is None:
+            summary["chosen"]["physical_parameters"] = built.members.physical_parameters(result.X[result.chosen])
     save_model(result.model, out / "model.json", meta=dict(summary))
     summary["seconds"] = {"search": round(result.seconds, 2), "total": round(time.perf_counter() - start, 2)}
     summary["peak_memory_mib"] = round(peak_memory_mib(), 1)
-    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    write_text_atomic(out / "summary.json", _json(summary, indent=2) + "\n")
     checkpoint.remove()  # the outputs are written
-    print(json.dumps(summary, indent=2))
+    print(_json(summary, indent=2))
     return 0
 
 
@@ -420,7 +477,7 @@ def cmd_predict(args) -> int:
     frame = pd.DataFrame({"t": data.t_s, **{f"tau{j + 1}": tau[:, j] for j in range(tau.shape[1])}})
     write_table(frame, args.out)
     line = f"{args.out}: predicted torques for {data.n_samples} samples"
-    if data.meta.get("torque") != "absent":  # compare only where tau is measured
+    if data.meta.get("torque") not in ("absent", "constant"):  # compare only where tau is measured
         errors = relative_rms_percent(tau, data.tau)
         line += "; relative RMS error against the file's tau: " + ", ".join(
             f"tau{j + 1} {e:.3g}%" for j, e in enumerate(errors))

@@ -73,8 +73,7 @@ def identify_case(name: str, evals: int, folder: Path) -> None:
     with threadpool_limits(1):
         built = definition.build()
         problem = built.problem
-        result = identify(problem, "nsga2", 0, evals, 100, refit=built.refit, validation=built.validation,
-                          test=built.test, final=built.final)
+        result = identify(problem, "nsga2", 0, evals, 100, **built.parts())
         constants = problem.constant_model()
         constants_test = member_errors([constants], {"test": built.test}).iloc[0].tolist()
     case = {"settings": settings(name, evals), "fls": result.model.fls_names,

@@ -81,8 +81,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
     with threadpool_limits(1):
         built = definition.build()
         problem, test = built.problem, built.test
-        result = identify(problem, "nsga2", 0, evals, 100, refit=built.refit, validation=built.validation,
-                          test=test, final=built.final)
+        result = identify(problem, "nsga2", 0, evals, 100, **{**built.parts(), "test": test})
         constants = member_errors([problem.constant_model()], {"test": test}).iloc[0].tolist()
         floor = fit_base_parameters(load_robot(case["robot"]), built.labelled).predict(test)
     return {

@@ -43,8 +43,7 @@ def run_one(mode: str, seed: int, n_evals: int) -> dict:
     problem = built.problem
     problem.n_threads = 1  # one process per run
     with threadpool_limits(limits=1):
-        result = identify(problem, "mpga", seed, n_evals, POP_SIZE, refit=built.refit, validation=built.validation,
-                          test=built.test, final=built.final)
+        result = identify(problem, "mpga", seed, n_evals, POP_SIZE, **built.parts())
     model, names = result.model, problem.layout.candidate_names
     relevant = model.fls.input_relevant
     used = model.fls_on & ~model.fls.is_constant

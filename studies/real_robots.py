@@ -106,8 +106,7 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
                 "classical: viscous, Coulomb, offset"
             models[constants_label] = percent(fit_constants(built.problem.layout.structure, built.labelled)
                                               .predict(test), test.tau)
-            result = identify(built.problem, "nsga2", 0, evals, 100, refit=built.refit, validation=built.validation,
-                              test=test, final=built.final)
+            result = identify(built.problem, "nsga2", 0, evals, 100, **{**built.parts(), "test": test})
             models[label] = result.chosen_errors()["test"]
             fronts[label] = {"fls": result.model.fls_names, "front": result.pareto_table().to_dict(orient="list")}
             seconds[label] = time.perf_counter() - tick

@@ -74,7 +74,11 @@ def test_joint_weighted_constants_equal_the_explicitly_weighted_solve():
     expected = np.linalg.lstsq(blocks.reshape(-1, structure.n_unknowns), (tau * weights).reshape(-1), rcond=None)[0]
     np.testing.assert_allclose(model.x_, expected, rtol=1e-8, atol=1e-10 * np.abs(expected).max())
     np.testing.assert_allclose(model.residual_rms_, np.sqrt(np.mean((tau - model.predict(data)) ** 2, axis=0)))
-    with pytest.raises(ValueError, match="joint_weights must be 4 positive numbers"):
+    for bad in ([1.0, -1.0, 1.0, 1.0], [0.0] * 4, [1.0, np.nan, 1.0, 1.0]):
+        with pytest.raises(ValueError, match="joint_weights must be 4 numbers >= 0, not all 0"):
+            fit_constants(structure, data, joint_weights=bad)
+    # weight 0: a joint without a torque measurement; what only its equations show is then undetermined
+    with pytest.raises(DataError, match=r"cannot separate the unknowns \['D22', 'D214', 'f2'\]"):
         fit_constants(structure, data, joint_weights=[1.0, 0.0, 1.0, 1.0])
     assert joint_weights(np.zeros((10, 4))).tolist() == [1.0] * 4  # an exact fit: no joint to prefer
     assert np.ptp(np.log10(joint_weights(np.array([[1.0, 0.0], [1.0, 0.0]])))) == pytest.approx(6)

@@ -108,7 +108,11 @@ def test_an_fls_only_unknown_without_its_fls_fits_no_column(tmp_path):
     problem = built.problem
     off = problem.decode(problem.xl[None])
     fitted = problem.fit.fit(problem.layout, off.fls, np.zeros_like(off.fls_on), problem.workspace)
-    assert fitted.n_columns[0] == len(built.constants.structure.constant_indices)
+    structure = built.constants.structure
+    base = [u for u in structure.constant_indices if structure.unknowns[u].kind == "rigid_body"]
+    # the consistent backbone holds the base parameters: the search fits only the other constants
+    assert fitted.n_columns[0] == len(structure.constant_indices) - len(base)
+    np.testing.assert_array_equal(fitted.constants[0, base], built.backbone.x_[base])
 
 
 def test_residuals_need_the_backbone():
@@ -136,7 +140,9 @@ def test_baseline_command_reports_training_and_test_errors(tmp_path, capsys, wei
                  str(tmp_path / "test.csv"), "--out", str(tmp_path / "out"), "--weights", weights, "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["weights"] == weights
-    assert max(summary["test_rel_rms_percent"]) < 1e-6  # noise-free data of the same robot: exact
+    assert max(summary["models"]["classical"]["test_rel_rms_percent"]) < 1e-6  # noise-free, the same robot: exact
+    assert max(summary["test_rel_rms_percent"]) < 0.01  # the consistent fit of model.json, regularised
+    assert min(summary["models"]["urdf"]["test_rel_rms_percent"]) > 1  # no friction in a URDF
     assert (tmp_path / "out" / "model.json").exists() and (tmp_path / "out" / "baseline.json").exists()
 
 

@@ -49,23 +49,46 @@ def _read_table(path: Path) -> pd.DataFrame:
     return frame
 
 
-def _joint_count(frame: pd.DataFrame, path: Path, require_torque: bool = True) -> int:
+JOINT_PREFIXES = ("q", "dq", "ddq", "tau")
+
+
+def _standard_columns(frame: pd.DataFrame, path: Path, options: LogOptions,
+                      require_torque: bool) -> tuple[pd.DataFrame, int, int]:
+    """(the frame with columns t, q1..qp, dq1..dqp, [ddq1..ddqp], [tau1..taup], [segment] as the column map
+    names them, p, how many other columns it ignores)."""
+    names = {str(c) for c in frame.columns}
+    mapped = dict(options.columns or ())
+    t_name = options.column_name("t")
+    if t_name not in names:
+        hint = "" if "t" in mapped else " (name the file's time column with a column map: columns t=NAME)"
+        raise DataError(f"{path}: missing column {t_name!r}{hint}")
     counts = {}
-    for prefix in ("q", "dq", "ddq", "tau"):
-        numbers = sorted(int(m.group(1)) for c in frame.columns if (m := re.fullmatch(rf"{prefix}(\d+)", str(c))))
-        counts[prefix] = numbers
+    for prefix in JOINT_PREFIXES:
+        before, _, after = options.column_name(prefix).partition("{i}")
+        pattern = re.compile(re.escape(before) + r"([0-9]+)" + re.escape(after))
+        counts[prefix] = {int(m.group(1)): c for c in frame.columns if (m := pattern.fullmatch(str(c)))}
     p = len(counts["q"])
+    q_name = options.column_name("q")
     if p == 0:
-        raise DataError(f"{path}: missing column 'q1' (expected t, q1..qp, dq1..dqp, [ddq1..ddqp], tau1..taup)")
+        expected = "" if "q" in mapped else " (expected t, q1..qp, dq1..dqp, [ddq1..ddqp], tau1..taup, or a column map)"
+        raise DataError(f"{path}: missing column {q_name.replace('{i}', '1')!r}{expected}")
     needed = ("q", "dq") + (("tau",) if require_torque or counts["tau"] else ()) + (("ddq",) if counts["ddq"] else ())
     for prefix in needed:
+        numbers = sorted(counts[prefix])
         expected = list(range(1, p + 1))
-        if counts[prefix] != expected:
-            missing = [f"{prefix}{i}" for i in expected if i not in counts[prefix]]
-            extra = [f"{prefix}{i}" for i in counts[prefix] if i not in expected]
-            what = f"missing column {missing[0]!r}" if missing else f"column {extra[0]!r} beyond q1..q{p}"
-            raise DataError(f"{path}: {what}: the q columns give {p} joints")
-    return p
+        if numbers != expected:
+            name = options.column_name(prefix)
+            missing = [name.replace("{i}", str(i)) for i in expected if i not in numbers]
+            extra = [name.replace("{i}", str(i)) for i in numbers if i not in expected]
+            q_range = f"{q_name.replace('{i}', '1')}..{q_name.replace('{i}', str(p))}"
+            what = f"missing column {missing[0]!r}" if missing else f"column {extra[0]!r} beyond {q_range}"
+            raise DataError(f"{path}: {what}: the {q_name.replace('{i}', '')} columns give {p} joints")
+    rename = {t_name: "t"}
+    for prefix in needed:
+        rename.update({counts[prefix][i]: f"{prefix}{i}" for i in range(1, p + 1)})
+    keep = list(rename) + (["segment"] if "segment" in names and "segment" not in rename else [])
+    ignored = len(frame.columns) - len(keep)
+    return frame[keep].rename(columns=rename), p, ignored
 
 
 def _numeric_column(frame: pd.DataFrame, column: str, path: Path) -> np.ndarray:
@@ -110,18 +133,19 @@ def _check_time(t_s: np.ndarray, path: Path, frame: pd.DataFrame | None = None,
 
 
 def read_joint_data(path, n_joints: int | None = None, require_torque: bool = True,
-                    options: LogOptions | None = None) -> JointData:
+                    options: LogOptions | None = None, measured_torque: bool = False) -> JointData:
     """Read and validate a joint data file; accelerations are estimated when absent.
 
     With require_torque=False a file without tau columns is accepted (e.g. a path to predict
     torques for): its tau is zeros and meta["torque"] is "absent". `options` prepare a raw log
     (gfid_moo.data.preparation; the default leaves a uniformly sampled file as it is); a test
-    window needs read_experiments.
+    window needs read_experiments. measured_torque: refuse a file whose torque columns are all constant
+    (to fit or test on).
     """
     options = LogOptions() if options is None else options
     if options.has_test_part:
         raise DataError(f"{path}: a test window or fraction splits the log: read it with read_experiments")
-    training, _, meta = _file_segments(Path(path), n_joints, require_torque, options)
+    training, _, meta = _file_segments(Path(path), n_joints, require_torque, options, measured_torque)
     return _joint_data(training, str(path), meta)
 
 
@@ -136,11 +160,11 @@ def read_experiments(paths, options: LogOptions | None = None, n_joints: int | N
     if not paths:
         raise DataError("no data file given")
     training, test, metas = [], [], []
-    for path in paths:
-        part, held_out, meta = _file_segments(path, n_joints, require_torque, options)
+    for number, path in enumerate(paths):
+        part, held_out, meta = _file_segments(path, n_joints, require_torque, options, for_training=True)
         n_joints = part[0].signals["q"].shape[1] if part else held_out[0].signals["q"].shape[1]
-        training += part
-        test += held_out
+        training += [(number, piece) for piece in part]
+        test += [(number, piece) for piece in held_out]
         metas.append(meta)
     source = " + ".join(str(p) for p in paths)
     meta = metas[0] if len(metas) == 1 else {
@@ -160,17 +184,14 @@ def read_experiments(paths, options: LogOptions | None = None, n_joints: int | N
     return _joint_data(training, source, meta), held
 
 
-def _file_segments(path: Path, n_joints, require_torque: bool, options: LogOptions):
+def _file_segments(path: Path, n_joints, require_torque: bool, options: LogOptions, for_training: bool = False):
     """(training segments, test segments, meta) of one file, prepared as `options` say."""
-    frame = _read_table(path)
-    if "t" not in frame.columns:
-        raise DataError(f"{path}: missing column 't'")
-    p = _joint_count(frame, path, require_torque)
+    frame, p, ignored = _standard_columns(_read_table(path), path, options, require_torque)
     has_torque = "tau1" in frame.columns
     has_ddq = "ddq1" in frame.columns
     if n_joints is not None and p != n_joints:
         raise DataError(f"{path}: the file has {p} joints, expected {n_joints}")
-    t_s = _numeric_column(frame, "t", path)
+    t_s = _numeric_column(frame, "t", path) * options.time_scale
     labels = _segment_column(frame, path)
     if not options.drop_stale and labels is None:
         _check_time(t_s, path, frame=frame)
@@ -179,7 +200,13 @@ def _file_segments(path: Path, n_joints, require_torque: bool, options: LogOptio
         for prefix in ("q", "dq") + (("tau",) if has_torque else ()) + (("ddq",) if has_ddq else ())
     }
     meta = {"file": str(path)}
-    notes = []
+    notes = [f"{path}: {ignored} other column(s) ignored"] if ignored else []
+    if has_torque and all(np.ptp(v) == 0 for v in signal["tau"].T):
+        if for_training:
+            raise DataError(f"{path}: every torque column is constant ({options.column_name('tau').replace('{i}', '1')}"
+                            f" = {signal['tau'][0, 0]:g}, ...): the file holds no torque measurement to fit or "
+                            "test on")
+        meta["torque"] = "constant"
     rows = np.arange(len(t_s))
     if options.drop_stale:
         stale = stale_rows(t_s, signal)
@@ -291,14 +318,20 @@ def _filtered(pieces: list[Segment], path: Path, options: LogOptions, notes: lis
     return out
 
 
-def _joint_data(segments: list[Segment], source: str, meta: dict) -> JointData:
-    """The segments end to end; their labels in JointData.segment when there are several."""
+def _joint_data(segments: list, source: str, meta: dict) -> JointData:
+    """The segments (or (file number, segment) pairs) end to end; their labels in JointData.segment when there
+    are several, the file numbers in JointData.experiment when there are several files."""
+    files = [f for f, _ in segments] if segments and isinstance(segments[0], tuple) else [0] * len(segments)
+    segments = [s[1] if isinstance(s, tuple) else s for s in segments]
     cat = {k: np.concatenate([s.signals[k] for s in segments]) for k in ("q", "dq", "ddq", "tau")}
-    labels = None
+    labels = experiments = None
+    counts = [s.n for s in segments]
     if len(segments) > 1:
-        labels = np.repeat(np.arange(len(segments)), [s.n for s in segments])
+        labels = np.repeat(np.arange(len(segments)), counts)
+    if len(set(files)) > 1:
+        experiments = np.repeat(np.asarray(files), counts)
     return JointData(np.concatenate([s.t for s in segments]), cat["q"], cat["dq"], cat["ddq"], cat["tau"],
-                     source=source, meta=meta, segment=labels)
+                     source=source, meta=meta, segment=labels, experiment=experiments)
 
 
 def joint_data_frame(data: JointData | RawLog) -> pd.DataFrame:

@@ -1,7 +1,7 @@
 """Sampled joint trajectories: the measured data every identification starts from."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -31,6 +31,9 @@ class JointData(_Samples):
     `segment` (K,) ints, or None for one experiment: the experiment (file, or stretch of a file
     between gaps) each sample belongs to; t increases within one, and no filter or derivative
     ever runs across two (gfid_moo.data.preparation).
+    `experiment` (K,) ints, or None for one: the file each sample comes from.
+    `torque_measured` (p,) bools, or None for all: False where a joint's torque column holds no
+    measurement; such a joint is left out of every fit and error.
     """
 
     t_s: np.ndarray
@@ -41,6 +44,8 @@ class JointData(_Samples):
     source: str = "<memory>"
     meta: dict = field(default_factory=dict, compare=False)
     segment: np.ndarray | None = field(default=None, compare=False)
+    experiment: np.ndarray | None = field(default=None, compare=False)
+    torque_measured: np.ndarray | None = field(default=None, compare=False)
 
     def __post_init__(self):
         k = len(self.t_s)
@@ -59,13 +64,27 @@ class JointData(_Samples):
             if bad.any():
                 row = int(np.argwhere(bad)[0][0])
                 raise DataError(f"{self.source}: {name} has a non-finite value (NaN or inf) at row {row}")
-        if self.segment is not None and np.shape(self.segment) != (k,):
-            raise DataError(f"{self.source}: segment must have shape ({k},), got {np.shape(self.segment)}")
-
+        for name in ("segment", "experiment"):
+            if getattr(self, name) is not None and np.shape(getattr(self, name)) != (k,):
+                raise DataError(f"{self.source}: {name} must have shape ({k},), got {np.shape(getattr(self, name))}")
+        if self.torque_measured is not None:
+            measured = np.asarray(self.torque_measured, dtype=bool)
+            if measured.shape != (p,):
+                raise DataError(f"{self.source}: torque_measured must have shape ({p},), got {measured.shape}")
+            object.__setattr__(self, "torque_measured", None if measured.all() else measured)
 
     @property
     def n_segments(self) -> int:
         return 1 if self.segment is None else len(np.unique(self.segment))
+
+    @property
+    def measured(self) -> np.ndarray:
+        """(p,) True for every joint whose torque is measured."""
+        return np.ones(self.n_joints, bool) if self.torque_measured is None else self.torque_measured.copy()
+
+    def with_measured(self, measured) -> "JointData":
+        """These data with `measured` (p,) saying which torque columns hold a measurement."""
+        return replace(self, torque_measured=np.asarray(measured, dtype=bool))
 
     def subset(self, rows) -> "JointData":
         """The samples at `rows` (indices, a boolean mask or a slice), in that order."""
@@ -74,6 +93,8 @@ class JointData(_Samples):
             self.t_s[rows], self.q[rows], self.dq[rows], self.ddq[rows], self.tau[rows],
             source=f"{self.source}[subset]", meta=dict(self.meta),
             segment=None if self.segment is None else self.segment[rows],
+            experiment=None if self.experiment is None else self.experiment[rows],
+            torque_measured=self.torque_measured,
         )
 
 

@@ -28,6 +28,7 @@ Every filter and derivative runs within one segment: never across a gap nor from
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -35,6 +36,8 @@ import numpy as np
 from gfid_moo.data.joint_data import DataError
 
 RESAMPLE_METHODS = ("off", "linear", "cubic")
+COLUMN_KEYS = ("t", "q", "dq", "ddq", "tau")  # what a column map may name; joint columns by the placeholder {i}
+JOINT_PLACEHOLDER = "{i}"
 SIGNALS = ("q", "dq", "tau")
 UNIFORM_RTOL = 1e-3  # a step within this of the median is uniform
 MULTIPLE_RTOL = 1e-6  # period_s / dt within this of a whole number
@@ -57,10 +60,18 @@ class LogOptions:
     period_s: float = 0.0  # 0: keep the step
     test_window: tuple[float, float] | None = None
     test_fraction: tuple[float, float] | None = None
+    columns: tuple[tuple[str, str], ...] | None = None  # (key, the file's column name) of COLUMN_KEYS
+    time_scale: float = 1.0  # seconds per unit of the file's t column
 
     def __post_init__(self):
         def fail(message):  # messages start with the setting's name (data.NAME in a problem file)
             raise DataError(message)
+
+        if self.columns is not None:
+            object.__setattr__(self, "columns", column_map(self.columns))
+        if isinstance(self.time_scale, bool) or not (isinstance(self.time_scale, (int, float))
+                                                     and math.isfinite(self.time_scale) and self.time_scale > 0):
+            fail(f"time_scale must be a finite number > 0 (seconds per unit of t), got {self.time_scale!r}")
 
         if self.resample not in RESAMPLE_METHODS:
             fail(f"resample must be one of {RESAMPLE_METHODS}, got {self.resample!r}")
@@ -88,6 +99,11 @@ class LogOptions:
         if self.test_window is not None and self.test_fraction is not None:
             fail("test_window and test_fraction: give one, not both")
 
+    def column_name(self, key: str) -> str:
+        """The file's name for column `key` (COLUMN_KEYS; joint columns with the placeholder {i})."""
+        mapped = dict(self.columns or ())
+        return mapped.get(key, key if key == "t" else key + JOINT_PLACEHOLDER)
+
     @property
     def has_test_part(self) -> bool:
         return self.test_window is not None or self.test_fraction is not None
@@ -95,6 +111,40 @@ class LogOptions:
     def changed(self) -> list[str]:
         """Names of the settings that differ from their defaults."""
         return [f.name for f in fields(self) if getattr(self, f.name) != f.default]
+
+
+def column_map(value) -> tuple[tuple[str, str], ...]:
+    """A column map ({key: name} or "key=name,key=name") as sorted (key, name) pairs, checked: keys of
+    COLUMN_KEYS, joint columns with the placeholder {i} (the joint number, 1..p), t without one."""
+    if isinstance(value, str):
+        pairs = []
+        for item in (part.strip() for part in value.split(",")):
+            key, sep, name = item.partition("=")
+            if not sep or not key.strip() or not name.strip():
+                raise DataError(f"columns: {item!r} is not KEY=NAME (e.g. t=Time,q=Position{{i}})")
+            pairs.append((key.strip(), name.strip()))
+    elif isinstance(value, dict):
+        pairs = list(value.items())
+    else:
+        pairs = [tuple(pair) for pair in value]
+    seen = set()
+    for key, name in pairs:
+        if key not in COLUMN_KEYS:
+            raise DataError(f"columns: unknown key {key!r} (known: {', '.join(COLUMN_KEYS)})")
+        if key in seen:
+            raise DataError(f"columns: {key!r} is given twice")
+        seen.add(key)
+        if not isinstance(name, str) or not name:
+            raise DataError(f"columns.{key} must be a column name, got {name!r}")
+        placeholders = re.findall(r"\{[^}]*\}", name)
+        wanted = [] if key == "t" else [JOINT_PLACEHOLDER]
+        if placeholders != wanted:
+            unknown = [p for p in placeholders if p != JOINT_PLACEHOLDER]
+            what = (f"unknown placeholder {unknown[0]} (the joint number is {JOINT_PLACEHOLDER})" if unknown
+                    else "t names one column, without a placeholder" if key == "t"
+                    else f"needs the placeholder {JOINT_PLACEHOLDER} exactly once (the joint number)")
+            raise DataError(f"columns.{key} = {name!r}: {what}")
+    return tuple(sorted(pairs))
 
 
 @dataclass(frozen=True, eq=False)

@@ -135,6 +135,10 @@ class Workspace:
         """(K, n_inputs) inputs of candidate c."""
         return self.x if self.x.ndim == 2 else self.x[c]
 
+    def minus(self, tau: np.ndarray) -> "Workspace":
+        """This workspace with `tau` (K, p) taken off the measured torque."""
+        return Workspace(self.x, self.w, self.v, self.tau - tau, self.n_samples)
+
     @classmethod
     def of(cls, layout: FuzzyGreyBoxLayout, data: JointData) -> "Workspace":
         structure = layout.structure
@@ -191,11 +195,25 @@ class LeastSquaresFit:
     column, so the ridge penalises consequents alike: a rule with little support in the training
     data is shrunk towards zero instead of being blown up. Unused columns are pinned to zero.
     joint_weights (p,) multiply each joint's equations (None: all alike): weighted least squares.
+    fixed (unknown indices, values): unknowns held at given constants, not fitted (e.g. a backbone fitted
+    physically consistent beforehand); the others are fitted to what they leave of the torque.
     """
 
-    def __init__(self, ridge: float = 1e-8, joint_weights: np.ndarray | None = None):
+    def __init__(self, ridge: float = 1e-8, joint_weights: np.ndarray | None = None, fixed=None):
         self.ridge = ridge
         self.joint_weights = None if joint_weights is None else np.asarray(joint_weights, dtype=float)
+        self.fixed = None if fixed is None else (np.asarray(fixed[0], dtype=int), np.asarray(fixed[1], dtype=float))
+
+    def _fixed_torque(self, ws: Workspace) -> np.ndarray:
+        """(K, p) the torque of the fixed unknowns (zeros without any)."""
+        if self.fixed is None:
+            return np.zeros_like(ws.tau)
+        return np.einsum("kpu,u->kp", ws.w[:, :, self.fixed[0]], self.fixed[1])
+
+    def _with_fixed(self, constants: np.ndarray) -> np.ndarray:
+        if self.fixed is not None:
+            constants[:, self.fixed[0]] = self.fixed[1]
+        return constants
 
     def _weighted_norm2(self, ws: Workspace) -> np.ndarray:
         """(n,) squared norm of every unknown's constant column, weighted."""
@@ -204,12 +222,14 @@ class LeastSquaresFit:
         return np.einsum("kpu,kpu,p->u", ws.w, ws.w, self.joint_weights**2)
 
     def _weighted_columns(self, layout, premise, fls_on, ws: Workspace, max_columns=None):
-        """(design matrices, targets, row weights) of the workspace's rows, each joint's rows weighted."""
+        """(design matrices, targets, 1 / row weights (0 for rows of weight 0)) of the workspace's rows, each
+        joint's rows weighted."""
         weights = np.ones(ws.tau.shape[1]) if self.joint_weights is None else self.joint_weights
         row_weight = np.tile(weights, ws.n_samples)
         design = self.columns(layout, premise, fls_on, ws, max_columns)
         np.multiply(design.a, row_weight[None, :, None], out=design.a)
-        return design, ws.tau.reshape(-1) * row_weight, row_weight
+        unweight = np.divide(1.0, row_weight, out=np.zeros_like(row_weight), where=row_weight > 0)
+        return design, ws.tau.reshape(-1) * row_weight, unweight
 
     def columns(self, layout: FuzzyGreyBoxLayout, premise: TSKPopulation, fls_on: np.ndarray, ws: Workspace,
                 max_columns: int | None = None) -> "DesignMatrices":
@@ -227,6 +247,8 @@ class LeastSquaresFit:
         fls_width = active_rule.sum(axis=2) * (1 + relevant.sum(axis=2)) * use
         candidate_of = {u: c for c, u in enumerate(layout.candidates)}
         has_constant = np.isin(np.arange(structure.n_unknowns), structure.constant_indices)
+        if self.fixed is not None:
+            has_constant[self.fixed[0]] = False
 
         def widths(use):
             width = np.broadcast_to(has_constant.astype(int), (n_ind, structure.n_unknowns)).copy()
@@ -357,15 +379,23 @@ class LeastSquaresFit:
         """Consequents and constants of N premises on the workspace's data (models over max_columns:
         constants only). With chunk_samples < K the design matrix is built chunk by chunk twice (normal
         equations, then fitted values and PRESS), so memory does not grow with K."""
+        if self.fixed is not None:
+            held = self._fixed_torque(ws)
+            fitted = self._fit(layout, premise, fls_on, ws.minus(held), max_columns, chunk_samples)
+            return fitted._replace(constants=self._with_fixed(fitted.constants), tau=fitted.tau + held,
+                                   tau_loo=fitted.tau_loo + held)
+        return self._fit(layout, premise, fls_on, ws, max_columns, chunk_samples)
+
+    def _fit(self, layout, premise, fls_on, ws, max_columns, chunk_samples) -> "FittedModels":
         if chunk_samples is not None and chunk_samples < ws.n_samples:
             return self._fit_by_sample_chunks(layout, premise, fls_on, ws, max_columns, chunk_samples)
         n_ind, n_c = fls_on.shape
-        design, b, row_weight = self._weighted_columns(layout, premise, fls_on, ws, max_columns)
+        design, b, unweight = self._weighted_columns(layout, premise, fls_on, ws, max_columns)
         _, scale = self._column_scale(design, self._weighted_norm2(ws))
         coef, loo = self.solve(design.a, b, design.n_built, scale, ws.tau.shape[1])
-        tau = (np.einsum("nrc,nc->nr", design.a, coef) / row_weight).reshape((n_ind,) + ws.tau.shape)
+        tau = (np.einsum("nrc,nc->nr", design.a, coef) * unweight).reshape((n_ind,) + ws.tau.shape)
         constants, consequents = self._unpack(layout, design, coef)
-        tau_loo = ((b - loo) / row_weight).reshape(tau.shape)
+        tau_loo = ((b - loo) * unweight).reshape(tau.shape)
         return FittedModels(constants, consequents, tau, tau_loo, design.n_columns, design.use)
 
     def _fit_by_sample_chunks(self, layout, premise, fls_on, ws, max_columns, chunk_samples):
@@ -379,10 +409,10 @@ class LeastSquaresFit:
         inverse, coef_scaled = self._normal_solution(gram, rhs, active, scale)
         tau, tau_loo = np.empty((n_ind,) + ws.tau.shape), np.empty((n_ind,) + ws.tau.shape)
         for rows in parts:
-            chunk, b, row_weight = self._weighted_columns(layout, premise, fls_on, ws.rows(rows), max_columns)
+            chunk, b, unweight = self._weighted_columns(layout, premise, fls_on, ws.rows(rows), max_columns)
             fitted, loo = self._press(chunk.a, b, scale, inverse, coef_scaled, ws.tau.shape[1])
-            tau[:, rows] = (fitted / row_weight).reshape(n_ind, -1, ws.tau.shape[1])
-            tau_loo[:, rows] = ((b - loo) / row_weight).reshape(n_ind, -1, ws.tau.shape[1])
+            tau[:, rows] = (fitted * unweight).reshape(n_ind, -1, ws.tau.shape[1])
+            tau_loo[:, rows] = ((b - loo) * unweight).reshape(n_ind, -1, ws.tau.shape[1])
         constants, consequents = self._unpack(layout, design, np.where(active, coef_scaled / scale, 0.0))
         return FittedModels(constants, consequents, tau, tau_loo, design.n_columns, design.use)
 
@@ -395,13 +425,14 @@ class LeastSquaresFit:
         unknown_norm2 = np.zeros(layout.structure.n_unknowns)
         for start in range(0, data.n_samples, chunk_samples):
             ws = Workspace.of(layout, data.subset(slice(start, start + chunk_samples)))
+            ws = ws.minus(self._fixed_torque(ws))
             design, b, _ = self._weighted_columns(layout, premise, fls_on, ws)
             gram, rhs = _add_normal_equations(gram, rhs, design.a, b)
             unknown_norm2 += self._weighted_norm2(ws)
         active, scale = self._column_scale(design, unknown_norm2)
         _, coef_scaled = self._normal_solution(gram, rhs, active, scale)
         constants, consequents = self._unpack(layout, design, np.where(active, coef_scaled / scale, 0.0))
-        return FittedModels(constants, consequents, None, None, design.n_columns, design.use)
+        return FittedModels(self._with_fixed(constants), consequents, None, None, design.n_columns, design.use)
 
     @staticmethod
     def _unpack(layout: FuzzyGreyBoxLayout, design: "DesignMatrices", coef: np.ndarray):

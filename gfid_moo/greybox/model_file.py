@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from gfid_moo.atomic import write_text_atomic
+from gfid_moo.atomic import json_text, write_text_atomic
 from gfid_moo.fuzzy import TSKLayout, TSKPopulation
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel
-from gfid_moo.greybox.rigid_body import RigidBody
+from gfid_moo.greybox.rigid_body import RigidBody, embedded_spec, urdf_digest
 from gfid_moo.greybox.structure import GreyBoxStructure, StructureError
 
 MAX_MFS = 9  # per input, as problem files allow (gfid_moo.problems.definition.MAX_MFS)
@@ -103,9 +103,12 @@ def _rigid_body_entry(structure: GreyBoxStructure) -> dict:
     """The backbone's robot and base columns (the B_i of the unknowns), if the structure has one."""
     if structure.rigid_body is None:
         return {}
-    return {"rigid_body": {"robot": structure.rigid_body.robot, "columns": list(structure.rigid_body.columns),
-                           "parameters": list(structure.rigid_body.column_names)},
-            "fls_only": list(structure.fls_only)}
+    urdf = structure.rigid_body.urdf()
+    entry = {"robot": structure.rigid_body.robot if urdf is None else urdf["name"],
+             "columns": list(structure.rigid_body.columns), "parameters": list(structure.rigid_body.column_names)}
+    if urdf is not None:
+        entry["urdf"] = urdf
+    return {"rigid_body": entry, "fls_only": list(structure.fls_only)}
 
 
 def _rigid_body_of(st: dict, source: str) -> RigidBody | None:
@@ -113,7 +116,18 @@ def _rigid_body_of(st: dict, source: str) -> RigidBody | None:
     entry = st.get("rigid_body")
     if entry is None:
         return None
-    rigid_body = RigidBody.of(_require(entry, "robot", source))
+    robot = _require(entry, "robot", source)
+    urdf = entry.get("urdf")
+    if urdf is not None:  # the URDF travels with the model: no file needed
+        text = _require(urdf, "text", source)
+        if not isinstance(text, str) or urdf_digest(text) != _require(urdf, "sha256", source):
+            raise ModelFileError(f"{source}: key 'structure.rigid_body.urdf.text' does not match its sha256: "
+                                 "the URDF in the model file was changed")
+        locked = urdf.get("locked_joints", [])
+        if not isinstance(locked, list) or not all(isinstance(n, str) for n in locked):
+            raise ModelFileError(f"{source}: key 'structure.rigid_body.urdf.locked_joints' must list joint names")
+        robot = embedded_spec(str(urdf.get("name", robot)), text, tuple(locked))
+    rigid_body = RigidBody.of(robot)
     if list(rigid_body.columns) != list(_require(entry, "columns", source)):
         raise ModelFileError(f"{source}: the base columns of robot {rigid_body.robot!r} are "
                              f"{list(rigid_body.columns)}, the model was identified with {entry['columns']}")
@@ -237,7 +251,7 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
 
 def save_model(model: FuzzyGreyBoxModel, path, meta: dict | None = None) -> Path:
     """Write atomically, so an interrupted save never leaves a half-written model."""
-    return write_text_atomic(path, json.dumps(model_to_dict(model, meta), indent=2) + "\n")
+    return write_text_atomic(path, json_text(model_to_dict(model, meta), indent=2) + "\n")
 
 
 def load_model(path) -> FuzzyGreyBoxModel:

@@ -8,23 +8,45 @@ is the classical base-parameter fit.
 """
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 from scipy.linalg import qr
 
 from gfid_moo.robots import load_robot
-from gfid_moo.robots.regressor import rigid_body_column_names, rigid_body_regressor
+from gfid_moo.robots.urdf import robot_from_urdf, urdf_source
+from gfid_moo.robots.regressor import rigid_body_column_names, rigid_body_parameters, rigid_body_regressor
 from gfid_moo.robots.robot import Robot
 
 BASE_SAMPLES = 400
 BASE_RANK_RTOL = 1e-8
 
 
+EMBEDDED = "urdf-sha256:"  # a spec of a URDF known by its text (a model file's), by its digest
+_EMBEDDED_TEXTS: dict[str, tuple[str, str, tuple[str, ...]]] = {}  # digest -> (name, text, locked joints)
+
+
+def urdf_digest(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def embedded_spec(name: str, text: str, locked: tuple[str, ...] = ()) -> str:
+    """A spec for the robot of a URDF's text (e.g. read from a model file): no file needed."""
+    digest = urdf_digest(text)
+    _EMBEDDED_TEXTS[digest] = (name, text, tuple(locked))
+    return EMBEDDED + digest
+
+
 @lru_cache(maxsize=8)
 def backbone_robot(spec: str) -> Robot:
-    """The robot named by `spec` (a name of gfid_moo.robots.load_robot or a URDF path), loaded once."""
+    """The robot named by `spec` (a name of gfid_moo.robots.load_robot, a URDF path or an embedded_spec),
+    loaded once."""
+    if spec.startswith(EMBEDDED):
+        name, text, locked = _EMBEDDED_TEXTS[spec[len(EMBEDDED):]]
+        return robot_from_urdf(name, Path(name).stem, locked_joints=locked, text=text)
     return load_robot(spec)
 
 
@@ -55,7 +77,7 @@ def independent_columns(y: np.ndarray, rtol: float = BASE_RANK_RTOL, first: int 
         basis = np.linalg.qr(unit[:, :first])[0]
         keep = list(range(first))
     rest = np.arange(first, y.shape[1])
-    rest = rest[norms[rest] > 0]
+    rest = rest[norms[rest] > rtol * norms.max(initial=0.0)]  # a column of rounding noise is zero
     if len(rest):
         residual = unit[:, rest] - basis @ (basis.T @ unit[:, rest])
         _, r, pivots = qr(residual, mode="economic", pivoting=True)
@@ -63,6 +85,16 @@ def independent_columns(y: np.ndarray, rtol: float = BASE_RANK_RTOL, first: int 
         scale = diag[0] if not first else 1.0
         keep += list(rest[pivots[: int(np.sum(diag > rtol * scale))]])
     return np.sort(np.array(keep, dtype=int))
+
+
+@lru_cache(maxsize=8)
+def _base_map(spec: str, columns: tuple[int, ...]) -> np.ndarray:
+    y = rigid_body_regressor(backbone_robot(spec), *random_states(backbone_robot(spec)))
+    y = y.reshape(-1, y.shape[-1])
+    p_map = np.linalg.lstsq(y[:, list(columns)], y, rcond=None)[0]
+    p_map[np.abs(p_map) < 1e-12 * np.abs(p_map).max()] = 0.0
+    p_map.setflags(write=False)
+    return p_map
 
 
 def joint_multiplier(kind: str, dq_i: np.ndarray) -> np.ndarray:
@@ -102,3 +134,30 @@ class RigidBody:
     def multipliers(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """(K, p, n_base): what each base parameter multiplies in each torque equation."""
         return rigid_body_regressor(backbone_robot(self.robot), q, dq, ddq)[:, :, list(self.columns)]
+
+    def physical_multipliers(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """(K, p, 10 n_bodies + p): what each body's inertial parameters and each armature multiply."""
+        return rigid_body_regressor(backbone_robot(self.robot), q, dq, ddq)
+
+    def base_map(self) -> np.ndarray:
+        """P (n_base, 10 n_bodies + p): the base parameters of physical parameters theta are P theta."""
+        return _base_map(self.robot, self.columns)
+
+    def physical_parameters(self) -> np.ndarray:
+        """The robot's own physical parameters (every body's inertial parameters, then the armatures)."""
+        return rigid_body_parameters(backbone_robot(self.robot))
+
+    def physical_names(self) -> list[str]:
+        return rigid_body_column_names(backbone_robot(self.robot))
+
+    def urdf(self) -> dict | None:
+        """What a model file needs to rebuild the robot anywhere: its name, the URDF's text and digest and the
+        joints locked; None for a robot built in code (known by its name)."""
+        if self.robot.startswith(EMBEDDED):
+            name, text, locked = _EMBEDDED_TEXTS[self.robot[len(EMBEDDED):]]
+        else:
+            source = urdf_source(self.robot)
+            if source is None:
+                return None
+            (text, locked), name = source, self.robot
+        return {"name": name, "text": text, "sha256": urdf_digest(text), "locked_joints": list(locked)}

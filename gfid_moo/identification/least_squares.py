@@ -122,11 +122,13 @@ def solve_blocks(blocks: np.ndarray, targets: np.ndarray, scale_columns: bool = 
 
 def fit_constants(
     structure: GreyBoxStructure, data: JointData, scale_columns: bool = True, rcond: float = 1e-10,
-    blocks: np.ndarray | None = None, joint_weights: np.ndarray | None = None,
+    blocks: np.ndarray | None = None, joint_weights: np.ndarray | None = None, min_norm: bool = False,
 ) -> ConstantModel:
     """The constant model of section 4 by eqs. (7)-(9), with the condition number of eq. (8); `blocks`:
     regressor_blocks(structure, data) when the caller has them already; joint_weights (p,) multiply each
-    joint's equations (weighted least squares; None: the paper's plain least squares)."""
+    joint's equations (weighted least squares; None: the paper's plain least squares). Data that cannot
+    separate the unknowns are refused, unless min_norm: then the minimum-norm solution (eq. 9 on the
+    rank's singular values) is returned, its rank_ below the number of constants."""
     if data.n_samples * data.n_joints < structure.n_unknowns:
         raise DataError(
             f"{data.source}: {data.n_samples} samples x {data.n_joints} joints give fewer equations than the "
@@ -135,12 +137,13 @@ def fit_constants(
     constant = structure.constant_indices  # FLS-only unknowns are zero in the constant model
     blocks = (regressor_blocks(structure, data) if blocks is None else blocks)[:, :, constant]
     weights = np.ones(data.n_joints) if joint_weights is None else np.asarray(joint_weights, dtype=float)
-    if weights.shape != (data.n_joints,) or not (np.isfinite(weights).all() and (weights > 0).all()):
-        raise ValueError(f"joint_weights must be {data.n_joints} positive numbers, got {joint_weights!r}")
+    if weights.shape != (data.n_joints,) or not (np.isfinite(weights).all() and (weights >= 0).all()
+                                                 and (weights > 0).any()):
+        raise ValueError(f"joint_weights must be {data.n_joints} numbers >= 0, not all 0, got {joint_weights!r}")
     if joint_weights is not None:
         blocks = blocks * weights[None, :, None]
     solution = solve_blocks(blocks, data.tau * weights, scale_columns, rcond)
-    if solution.rank < len(constant):
+    if solution.rank < len(constant) and not min_norm:
         null = np.abs(solution.right_vectors[solution.rank:]).max(axis=0)
         involved = [structure.names[constant[i]] for i in np.flatnonzero(null > 1e-6)]
         raise DataError(
@@ -155,14 +158,19 @@ def fit_constants(
         structure=structure, x_=solution.x, std_=solution.std, cond_=condition_number(solution.singular_values),
         cond_unscaled_=condition_number(s_unscaled), singular_values_=solution.singular_values,
         column_scale_=solution.scale, rank_=solution.rank, n_samples_=data.n_samples,
-        residual_rms_=np.sqrt(np.mean((solution.residual / weights) ** 2, axis=0)),
+        residual_rms_=np.where(weights > 0, np.sqrt(np.mean((solution.residual / np.where(weights > 0, weights, 1.0))
+                                                            ** 2, axis=0)), np.nan),
     )
 
 
-def fit_constants_weighted(structure: GreyBoxStructure, data: JointData, plain: ConstantModel | None = None) -> ConstantModel:
+def fit_constants_weighted(structure: GreyBoxStructure, data: JointData, plain: ConstantModel | None = None,
+                           min_norm: bool = False) -> ConstantModel:
     """The weighted least squares of robot identification: each joint's equations divided by its RMS residual
-    under the plain fit (`plain`, or fitted here), then fitted again."""
+    under the plain fit (`plain`, or fitted here), then fitted again (joints without a measurement: weight 0)."""
     blocks = regressor_blocks(structure, data)  # built once for both fits
-    plain = fit_constants(structure, data, blocks=blocks) if plain is None else plain
+    measured = data.measured.astype(float)
+    plain = fit_constants(structure, data, blocks=blocks, joint_weights=measured, min_norm=min_norm) \
+        if plain is None else plain
     residual = data.tau - blocks @ plain.x_
-    return fit_constants(structure, data, blocks=blocks, joint_weights=joint_weights(residual))
+    return fit_constants(structure, data, blocks=blocks, joint_weights=joint_weights(residual) * measured,
+                         min_norm=min_norm)

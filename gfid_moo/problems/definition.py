@@ -4,7 +4,7 @@ default are written there once, and the reader, the checks and `build` take them
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -18,14 +18,21 @@ from gfid_moo.greybox.regressor import regressor_blocks
 from gfid_moo.greybox.structure import (
     DEFAULT_STRUCTURE, FRICTION_TERMS, RESIDUALS, GreyBoxStructure, StructureError, load_structure,
 )
+from gfid_moo.greybox.rigid_body import backbone_robot
+from gfid_moo.identification.backbone import (
+    DEFAULT_FOLDS, DEFAULT_GUARD, DEFAULT_TORQUE_FLOOR, BackboneFit, Folds, blocked_folds, fit_backbone, mark_unmeasured,
+)
 from gfid_moo.identification.least_squares import ConstantModel, fit_constants
 from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL, ReductionResult, reduce_training_set
+from gfid_moo.problems.member_fit import MemberFit
 from gfid_moo.problems.greybox_fuzzy import (
     CONSEQUENT_MODES, ENCODINGS, ERROR_ESTIMATES, ERROR_MEASURES, JOINT_WEIGHTS, MUTATIONS, GreyBoxFuzzyProblem,
 )
 from gfid_moo.toml_file import check_type, read_toml
 
 FIT_SETS = ("sized", "reduced", "all")
+VALIDATION_METHODS = ("cv", "split")
+BACKBONE_FITS = ("consistent", "least_squares")
 LOG_DEFAULTS = {f.name: f.default for f in fields(LogOptions)}  # the [data] preparation settings, as LogOptions
 MAX_MFS = 9  # per input: the rule grid grows as the product over inputs
 
@@ -72,11 +79,22 @@ class ProblemDefinition:
                                                       doc="[start, stop) s of each file's t: the test part")
     test_fraction: tuple[float, float] | None = setting("data.test_fraction", LOG_DEFAULTS["test_fraction"], list,
                                                         doc="[start, stop) of each file's duration: the test part")
+    columns: dict | None = setting("data.columns", LOG_DEFAULTS["columns"], dict,
+                                   doc="the files' column names, e.g. { t = \"Time\", q = \"Position{i}\", "
+                                       "dq = \"Velocity{i}\", tau = \"Torque{i}\" } ({i}: the joint number)")
+    time_scale: float = setting("data.time_scale", LOG_DEFAULTS["time_scale"], float,
+                                doc="seconds per unit of the files' t (e.g. 0.001 for a t in ms)")
     validation_fraction: float = setting("validation.fraction", 0.2, float,
                                          doc="share of the data held out for choosing the model")
     validation_segments: int = setting("validation.segments", 2, int, doc="contiguous stretches it is split into")
-    validation_guard: int = setting("validation.guard", 25, int,
+    validation_guard: int = setting("validation.guard", DEFAULT_GUARD, int,
                                     doc="samples dropped each side of a stretch (filter support)")
+    validation_method: str = setting("validation.method", "cv", str, VALIDATION_METHODS,
+                                     doc="cv: choose the model on the mean held-out error of blocked cross-validation "
+                                         "(one fold per file with 3 files or more, else validation.folds stretches); "
+                                         "split: on the validation part")
+    validation_folds: int = setting("validation.folds", DEFAULT_FOLDS, int,
+                                    doc="contiguous stretches of a log held out in turn (fewer than 3 files)")
     structure: str = setting("structure.name", DEFAULT_STRUCTURE, str,
                              doc="structure name or file; rigid_body: the backbone of structure.robot")
     structure_robot: str | None = setting("structure.robot", None, str,
@@ -113,6 +131,14 @@ class ProblemDefinition:
     error: str = setting("identification.error", "relative_rms", str, ERROR_MEASURES)
     ridge: float = setting("identification.ridge", 1e-6, float)
     error_estimate: str = setting("identification.error_estimate", "loo", str, ERROR_ESTIMATES)
+    backbone: str = setting("identification.backbone", "consistent", str, BACKBONE_FITS,
+                            doc="rigid_body only: consistent = every body's inertial parameters, armature and "
+                                "friction, physically consistent, regularised toward the URDF (strength by "
+                                "cross-validation), the search fitting the other unknowns to what it leaves; "
+                                "least_squares = the base parameters by least squares in every fit")
+    torque_floor: float = setting("data.torque_floor", DEFAULT_TORQUE_FLOOR, float,
+                                  doc="on a backbone, a torque column whose standard deviation over the data is "
+                                      "below this share of the URDF model's there holds no measurement")
     joint_weights: str = setting("identification.joint_weights", "none", str, JOINT_WEIGHTS,
                                  doc="least-squares consequents: each joint's equations weighed by 1 / its RMS "
                                      "residual under the constants (residual), as the error weighs the joint "
@@ -171,6 +197,8 @@ class ProblemDefinition:
             (0 <= self.validation_fraction < 0.9, "validation.fraction must be in [0, 0.9)"),
             (self.validation_segments >= 1 and self.validation_guard >= 0,
              "validation.segments must be >= 1 and validation.guard >= 0"),
+            (self.validation_folds >= 2, f"validation.folds must be >= 2, got {self.validation_folds}"),
+            (0 <= self.torque_floor < 1, f"data.torque_floor must be in [0, 1), got {self.torque_floor}"),
             (self.sn > 1 and self.tol >= 0, "reduction.sn must be > 1 and reduction.tol >= 0"),
             (self.equations_per_column >= 1, "training.equations_per_column must be >= 1"),
             (self.max_columns >= 1, "training.max_columns must be >= 1"),
@@ -222,7 +250,7 @@ class ProblemDefinition:
 
         from gfid_moo.data.files import read_joint_data
 
-        return read_joint_data(path, n_joints=n_joints,
+        return read_joint_data(path, n_joints=n_joints, measured_torque=True,
                                options=replace(self.log_options(), test_window=None, test_fraction=None))
 
     def load_data(self) -> tuple[JointData, JointData | None]:
@@ -250,6 +278,8 @@ class ProblemDefinition:
             data, default_test = self.load_data()
             test = test if test is not None else default_test
         structure = self._structure(data.n_joints)
+        data = mark_unmeasured(structure, data, self.torque_floor)
+        test = None if test is None else test.with_measured(data.measured)
         split = self._split(data)
         training, validation = data.subset(split.training), data.subset(split.validation)
         if self.fit_set != "reduced":  # the fit set's size is known before the reduction
@@ -259,24 +289,46 @@ class ProblemDefinition:
         reduced = np.arange(0)
         if self.reduce:
             constant = structure.constant_indices
-            reduction = reduce_training_set(training_blocks[:, :, constant], sn=self.sn, tol=self.tol,
+            blocks = training_blocks[:, :, constant] * training.measured[None, :, None]
+            reduction = reduce_training_set(blocks, sn=self.sn, tol=self.tol,
                                             column_names=[structure.names[u] for u in constant])
             reduced = np.sort(reduction.selected_)
         fit = training.subset(self._fit_rows(structure, training.n_samples, reduced))
         refit = fit if self.fit_set == "reduced" else training
         labelled = data.subset(np.union1d(split.training, split.validation))
         final = fit if self.fit_set == "reduced" else labelled
-        constants = fit_constants(structure, refit, blocks=training_blocks if refit is training else None)
+        consistent = structure.rigid_body is not None and self.backbone == "consistent"
+        folds = backbone = None
+        if consistent or (self.validation_method == "cv" and self.consequents == "lsq"):
+            folds = self._folds(labelled)
+        if consistent:
+            backbone = fit_backbone(structure, labelled, joint_weights=self.joint_weights, folds=folds)
+            constants = backbone.constant_model()
+        else:
+            weights = None if data.measured.all() else data.measured.astype(float)
+            constants = fit_constants(structure, refit, blocks=training_blocks if refit is training else None,
+                                      joint_weights=weights)
         layout = self._layout(structure, data, training, constants, training_blocks)
         max_columns = self._column_limit(structure, fit.n_samples, fit.n_joints)
+        fixed = [u for u, unknown in enumerate(structure.unknowns) if unknown.kind == "rigid_body"] if consistent \
+            else None
         problem = GreyBoxFuzzyProblem(
             layout, fit, constants.x_, consequents=self.consequents, encoding=self.encoding,
             n_bits=self.bits, mutation=self.mutation, fls_switch=self.fls_switch, error_measure=self.error,
             max_columns=max_columns, ridge=self.ridge, error_estimate=self.error_estimate,
-            joint_weights=self.joint_weights, label=self.label,
+            joint_weights=self.joint_weights, label=self.label, fixed=fixed,
         )
+        members = None
+        if self.consequents == "lsq" and (self.validation_method == "cv" or consistent):
+            members = MemberFit(problem, labelled, folds, backbone, cross_validate=self.validation_method == "cv")
         return BuiltProblem(self, problem, data, training, validation, labelled, refit, final, test, constants,
-                            reduction)
+                            reduction, folds, backbone, members)
+
+    def _folds(self, labelled: JointData) -> Folds:
+        try:
+            return blocked_folds(labelled, self.validation_folds, self.validation_guard)
+        except DataError as err:
+            raise DataError(f"{err} (settings validation.folds, validation.guard of {self.source})") from err
 
     def _split(self, data: JointData):
         try:
@@ -395,11 +447,28 @@ class BuiltProblem:
     test: JointData | None
     constants: ConstantModel
     reduction: ReductionResult | None
+    folds: Folds | None = None  # of `labelled`, for cross-validation
+    backbone: BackboneFit | None = None  # the physically consistent backbone the search starts from
+    members: MemberFit | None = None  # cross-validates and fits the front's members
 
     @property
     def fit(self) -> JointData:
         """The fit set the GA evaluates on."""
         return self.problem.training
+
+    @property
+    def joint_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q_lower, q_upper) where models are checked: the backbone robot's ranges, else the data's."""
+        rigid_body = self.problem.layout.structure.rigid_body
+        if rigid_body is not None:
+            robot = backbone_robot(rigid_body.robot)
+            return robot.q_lower, robot.q_upper
+        return self.labelled.q.min(axis=0), self.labelled.q.max(axis=0)
+
+    def parts(self) -> dict:
+        """The keyword arguments of gfid_moo.search.identify for this problem's data parts."""
+        return dict(refit=self.refit, validation=self.validation, test=self.test, final=self.final,
+                    members=self.members, joint_range=self.joint_range)
 
 
 def _flatten(spec: dict, tables: set[str], source: str):

@@ -39,6 +39,12 @@ def relative_rms_percent(tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
     return 100.0 * relative_rms_error(tau, measured)
 
 
+def joint_errors(tau: np.ndarray, data: JointData) -> np.ndarray:
+    """(..., p) relative RMS error [%] of predicted tau against the data's, NaN where a joint's torque is not
+    measured (JointData.torque_measured)."""
+    return np.where(data.measured, relative_rms_percent(tau, data.tau), np.nan)
+
+
 class Decoded(NamedTuple):
     fls: TSKPopulation  # N x n_candidates FLSs, candidate-major per individual
     fls_on: np.ndarray  # (N, n_candidates) bool
@@ -82,7 +88,8 @@ class GreyBoxFuzzyProblem(Problem):
                  consequents: str = "lsq", encoding: str = "real", n_bits: int = 12, mutation: str = "expressed",
                  fls_switch: bool = True, error_measure: str = "relative_rms",
                  max_columns: int | None = None, ridge: float = 1e-6, error_estimate: str = "loo",
-                 joint_weights: str = "none", label: str = "greybox_fuzzy", n_threads: int | None = None):
+                 joint_weights: str = "none", label: str = "greybox_fuzzy", n_threads: int | None = None,
+                 fixed=None):
         _choice("consequents", consequents, CONSEQUENT_MODES)
         _choice("encoding", encoding, ENCODINGS)
         _choice("mutation", mutation, MUTATIONS)
@@ -101,8 +108,11 @@ class GreyBoxFuzzyProblem(Problem):
         self.mutation = mutation
         self.error_measure, self.error_estimate, self.label = error_measure, error_estimate, label
         self.workspace = Workspace.of(layout, training)
+        self.measured = training.measured
         self.joint_weights = joint_weights
-        self.fit = LeastSquaresFit(ridge, self._joint_weights(joint_weights))
+        self.fixed = None if fixed is None else np.asarray(fixed, dtype=int)
+        held = None if self.fixed is None else (self.fixed, constants[self.fixed])
+        self.fit = LeastSquaresFit(ridge, self._joint_weights(joint_weights), held)
         self.max_columns = max_columns or training.n_samples * training.n_joints
         self.n_threads = min(2, os.cpu_count() or 1) if n_threads is None else int(n_threads)
         if self.n_threads < 1:
@@ -129,12 +139,15 @@ class GreyBoxFuzzyProblem(Problem):
                              xl=self.gene_lower, xu=self.gene_upper, vtype=float)
 
     def _joint_weights(self, mode: str) -> np.ndarray | None:
+        """Each joint's weight in the least squares (None: all 1); 0 for a joint without a torque measurement."""
         ws = self.workspace
         if mode == "none":
-            return None
+            return None if self.measured.all() else self.measured.astype(float)
         if mode == "error":
-            return joint_weights(ws.tau, "max" if self.error_measure == "paper" else "rms")
-        return joint_weights(ws.tau - np.einsum("kpu,u->kp", ws.w, self.constants))
+            weights = joint_weights(ws.tau, "max" if self.error_measure == "paper" else "rms")
+        else:
+            weights = joint_weights(ws.tau - np.einsum("kpu,u->kp", ws.w, self.constants))
+        return weights * self.measured
 
     @property
     def n_genes(self) -> int:
@@ -179,9 +192,11 @@ class GreyBoxFuzzyProblem(Problem):
         return Torques(tau, fitted.used, fitted.n_columns, fitted.constants, fitted.consequents)
 
     def error(self, tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
+        """The error objective over the joints whose torque is measured."""
+        joints = slice(None) if self.measured.all() else self.measured
         if self.error_measure == "paper":
-            return paper_error(tau, measured)
-        return relative_rms_percent(tau, measured).sum(axis=-1)
+            return paper_error(tau[..., joints], measured[:, joints])
+        return relative_rms_percent(tau[..., joints], measured[:, joints]).sum(axis=-1)
 
     def _evaluate(self, X, out, *args, **kwargs):
         chunks = [X[start:start + self.chunk_size] for start in range(0, len(X), self.chunk_size)]

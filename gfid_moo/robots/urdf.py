@@ -57,13 +57,14 @@ def example_robot_path(name: str) -> Path:
     return path
 
 
-def _build_model(path: Path, locked: tuple[str, ...]) -> pin.Model:
-    if not path.exists():
+def _build_model(path: Path, locked: tuple[str, ...], text: str | None = None) -> pin.Model:
+    """The model of the URDF file `path`, or of its text `text` (path then only names it)."""
+    if text is None and not path.exists():
         raise RobotError(f"{path}: no such URDF file")
-    if not path.is_file():
+    if text is None and not path.is_file():
         raise RobotError(f"{path}: not a file (expected a .urdf file)")
     try:
-        model = pin.buildModelFromUrdf(str(path))
+        model = pin.buildModelFromUrdf(str(path)) if text is None else pin.buildModelFromXML(text)
     except Exception as err:  # pinocchio raises ValueError/RuntimeError with parser messages
         raise RobotError(f"{path}: cannot read as URDF: {str(err).strip() or type(err).__name__}") from err
     if locked:
@@ -109,10 +110,11 @@ def mean_joint_inertia(model: pin.Model, q_lower, q_upper, n_samples: int = DEFA
 
 
 def robot_from_urdf(path, name: str | None = None, *, friction=None, armature=None,
-                    locked_joints: tuple[str, ...] = ()) -> Robot:
-    """A Robot from a URDF file with the default armature, friction and ranges of the module docstring."""
+                    locked_joints: tuple[str, ...] = (), text: str | None = None) -> Robot:
+    """A Robot from a URDF file (or its text, `path` then naming it) with the default armature, friction and
+    ranges of the module docstring."""
     path = Path(path)
-    model = _build_model(path, tuple(locked_joints))
+    model = _build_model(path, tuple(locked_joints), text)
     name = name or path.stem
     q_lower, q_upper, dq_max = path_ranges(model)
     mean_h = mean_joint_inertia(model, q_lower, q_upper)
@@ -130,3 +132,19 @@ def example_robot(name: str, *, friction=None, armature=None) -> Robot:
     """One of example-robot-data's robots (EXAMPLE_ROBOTS); the panda with both fingers locked (7 dof)."""
     return robot_from_urdf(example_robot_path(name), name, friction=friction, armature=armature,
                            locked_joints=EXAMPLE_ROBOTS[name][1])
+
+
+def urdf_source(spec: str) -> tuple[str, tuple[str, ...]] | None:
+    """(the URDF's text, the joints locked) of a robot spec that is an example robot's name or a URDF file;
+    None for the robots built in code."""
+    if spec in EXAMPLE_ROBOTS:
+        return example_robot_path(spec).read_text(encoding="utf-8"), tuple(EXAMPLE_ROBOTS[spec][1])
+    path = Path(spec)
+    if path.suffix.lower() == ".urdf" or path.is_file():
+        if not path.is_file():
+            raise RobotError(f"{path}: no such URDF file")
+        try:
+            return path.read_text(encoding="utf-8"), ()
+        except (OSError, UnicodeDecodeError) as err:
+            raise RobotError(f"{path}: cannot read the URDF: {err}") from err
+    return None

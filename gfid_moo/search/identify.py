@@ -19,8 +19,10 @@ from gfid_moo.coding.gray_problem import GrayCodedProblem
 from gfid_moo.search.checkpoint import Checkpoint, CheckpointCallback
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel
+from gfid_moo.greybox.mass_matrix import MassMatrixCheck, check_mass_matrix
 from gfid_moo.operators.archive import NonDominatedArchive
-from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem, relative_rms_percent
+from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem, joint_errors
+from gfid_moo.problems.member_fit import MemberFit
 
 
 NO_FINITE_ERROR = ("no solution with a finite error to choose from (are the data's torques finite and of a "
@@ -98,8 +100,10 @@ class Identification:
     n_eval: int
     seconds: float
     errors: pd.DataFrame  # per member refitted on the training part: relative RMS [%] per joint on each part
-    chosen_on: str  # "validation" or "training objective"
+    chosen_on: str  # "cross-validation", "validation" or "training objective"
     model_test_errors: list | None  # the returned model's (refitted on `final`) relative RMS [%] on the test
+    mass_matrix: MassMatrixCheck | None = None  # of the returned model
+    fallback: str | None = None  # why the returned model is not a front member, if it is not
 
     def pareto_table(self) -> pd.DataFrame:
         frame = pd.DataFrame(self.F, columns=["error", "mfs_ratio", "rules_ratio"])
@@ -135,11 +139,11 @@ def predictions(models, parts: dict[str, JointData | None], n_threads: int = 1) 
 
 def member_errors(models, parts: dict[str, JointData | None], predicted=None) -> pd.DataFrame:
     """Relative RMS torque error [%] per joint of every model on every part that has samples
-    (from `predicted`, as `predictions` returns, when given)."""
+    (from `predicted`, as `predictions` returns, when given); NaN for a joint without a torque measurement."""
     predicted = predictions(models, parts) if predicted is None else predicted
     columns = {}
     for part, taus in predicted.items():
-        errors = np.array([relative_rms_percent(tau, parts[part].tau) for tau in taus])
+        errors = np.array([joint_errors(tau, parts[part]) for tau in taus])
         for j in range(errors.shape[1]):
             columns[f"{part}_rel_rms_tau{j + 1}_percent"] = errors[:, j]
     return pd.DataFrame(columns)
@@ -149,12 +153,17 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
              pop_size: int = 100, rel_tol: float = 0.05, verbose: bool = False, callback=None, *,
              refit: JointData | None = None, validation: JointData | None = None,
              test: JointData | None = None, final: JointData | None = None,
-             checkpoint: Checkpoint | None = None) -> Identification:
-    """Minimise the problem's objectives with `algorithm` for n_evals evaluations, refit every front
-    member's consequents on `refit` (lsq mode; default: the fit set), choose the simplest model within
-    rel_tol of the best validation error (of the best training objective without validation), and
-    return it refitted on `final` (e.g. training and validation parts together: the validation part
-    often holds motion the training part lacks) or, without `final`, as refitted on `refit`.
+             checkpoint: Checkpoint | None = None, members: MemberFit | None = None,
+             joint_range: tuple | None = None) -> Identification:
+    """Minimise the problem's objectives with `algorithm` for n_evals evaluations and choose the model among
+    the front's members: the simplest within rel_tol of the best held-out error, whose mass matrix is
+    positive definite at random states within joint_range (q_lower, q_upper; default: the problem's data).
+
+    With `members` that choose (blocked cross-validation), every member is fitted on the members' data and
+    scored by its mean held-out error. Otherwise every member's consequents are refitted on `refit` (lsq
+    mode; default: the fit set) and scored on `validation` (the best training objective without it), and
+    the chosen one is returned refitted on `final` (e.g. training and validation parts together), by
+    `members` where given (a consistent backbone), or as refitted on `refit`.
 
     With a `checkpoint`, the search saves its state there as it goes and, if the checkpoint holds a
     state of the same settings, continues from it (the result equals the uninterrupted run's); a
@@ -189,25 +198,68 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
     if run_problem is not problem:
         X = run_problem.decode(X)
     n_threads = getattr(problem, "n_threads", 1)
-    models = parallel_map(lambda x: problem.model(x, refit), X, n_threads)
-    has_models = all(m is not None for m in models)
-    parts = {"training": refit if refit is not None else getattr(problem, "training", None),
-             "validation": validation, "test": test}
-    predicted = predictions(models, parts, n_threads) if has_models else {}
-    errors = member_errors(models, parts, predicted) if has_models else pd.DataFrame(index=range(len(X)))
-    on_validation = "validation" in predicted
-    score = F[:, 0].copy()
-    if on_validation:
-        score = np.array([problem.error(tau, validation.tau) for tau in predicted["validation"]])
-    chosen = decision.do(np.column_stack([score, F[:, 1:]]))
-    model = models[chosen] if final is None or not has_models else problem.model(X[chosen], final)
+    if joint_range is None:
+        data = problem.training
+        joint_range = (data.q.min(axis=0), data.q.max(axis=0))
+    if members is not None and members.chooses:
+        fitted = parallel_map(members.evaluate, X, n_threads)
+        models = [model for _, model in fitted]
+        held_out = np.array([errors for errors, _ in fitted])
+        parts = {"training": members.data, "test": test}
+        predicted = predictions(models, parts, n_threads)
+        errors = member_errors(models, parts, predicted)
+        errors["cv_error_percent"], errors["cv_spread_percent"] = 100 * held_out.mean(axis=1), 100 * held_out.std(axis=1)
+        score, chosen_on = 100 * held_out.mean(axis=1), "cross-validation"
+    else:
+        models = parallel_map(lambda x: problem.model(x, refit), X, n_threads)
+        if any(model is None for model in models):  # a plain pymoo problem: no models to refit or check
+            chosen = decision.do(F)
+            return Identification(problem, algorithm, seed, X, F, chosen, None, archive.history,
+                                  result.algorithm.evaluator.n_eval, time.perf_counter() - start,
+                                  pd.DataFrame(index=range(len(X))), "training objective", None)
+        parts = {"training": refit if refit is not None else getattr(problem, "training", None),
+                 "validation": validation, "test": test}
+        predicted = predictions(models, parts, n_threads)
+        errors = member_errors(models, parts, predicted)
+        score, chosen_on = F[:, 0].copy(), "training objective"
+        if "validation" in predicted:
+            score = np.array([problem.error(tau, validation.tau) for tau in predicted["validation"]])
+            chosen_on = "validation"
+    checks = [check_mass_matrix(model, *joint_range) for model in models]
+    errors["mass_matrix_min_eigenvalue"] = [c.min_eigenvalue for c in checks]
+    errors["mass_matrix_positive_definite"] = [c.passed for c in checks]
+    chosen, model, check, fallback = _choose(decision, score, F, models, checks, X, problem, members, final,
+                                             joint_range)
     model_test = None
-    if has_models and test is not None and test.n_samples:
-        model_test = [float(e) for e in relative_rms_percent(model.predict(test), test.tau)]
+    if test is not None and test.n_samples:
+        model_test = [float(e) for e in joint_errors(model.predict(test), test)]
     seconds = time.perf_counter() - start
     return Identification(problem, algorithm, seed, X, F, chosen, model, archive.history,
-                          result.algorithm.evaluator.n_eval, seconds, errors,
-                          "validation" if on_validation else "training objective", model_test)
+                          result.algorithm.evaluator.n_eval, seconds, errors, chosen_on, model_test, check, fallback)
+
+
+def _choose(decision, score, F, models, checks, X, problem, members, final, joint_range):
+    """(index, returned model, its mass-matrix check, fallback note): the decision's choice among the members
+    whose returned model has a positive definite mass matrix; the constants-only model if none has."""
+    score = np.where([c.passed for c in checks], score, np.inf)
+    refitted = members is not None and not members.chooses
+    while np.isfinite(score).any():
+        chosen = decision.do(np.column_stack([score, F[:, 1:]]))
+        if members is not None and members.chooses:
+            return chosen, models[chosen], checks[chosen], None
+        model = members.model(X[chosen]) if refitted else (models[chosen] if final is None
+                                                           else problem.model(X[chosen], final))
+        check = check_mass_matrix(model, *joint_range)
+        if check.passed:
+            return chosen, model, check, None
+        score[chosen] = np.inf
+    model = problem.constant_model()
+    check = check_mass_matrix(model, *joint_range)
+    if not check.passed:
+        raise RuntimeError(f"no model of the front, nor the constants-only model, has a positive definite mass "
+                           f"matrix within the joint ranges (smallest eigenvalue {check.min_eigenvalue:.3g})")
+    return int(np.argmin(F[:, 0])), model, check, "no front member has a positive definite mass matrix: " \
+        "the constants-only model"
 
 
 class _Chain(Callback):

@@ -89,7 +89,7 @@ def run_one(spec: RunSpec) -> dict:
     built = built_problem(spec.problem)
     problem = built if spec.problem.is_pymoo else built.problem
     with threadpool_limits(limits=1):  # many small BLAS calls; and bit-reproducible across processes
-        parts = {} if spec.problem.is_pymoo else dict(refit=built.refit, validation=built.validation, final=built.final)
+        parts = {} if spec.problem.is_pymoo else {**built.parts(), "test": None}
         result = identify(problem, spec.algorithm, spec.seed, spec.n_evals, spec.pop_size, spec.rel_tol, **parts)
         test = None if spec.problem.is_pymoo else built.test
         preview = None
