@@ -369,8 +369,8 @@ def cmd_identify(args) -> int:
     constants_only = member_errors([problem.constant_model()], {
         "training": fitted_on, "validation": built.validation, "test": built.test}).iloc[0]
     if result.chosen_on == "cross-validation":
-        fitted = (f"every member fitted on the training and validation parts ({fitted_on.n_samples} samples), "
-                  f"scored by its mean error on {built.folds.n_held} held-out folds")
+        fitted = (f"training, test: every member fitted on the training and validation parts ({fitted_on.n_samples} "
+                  f"samples); validation: its errors on {built.folds.n_held} folds, each held out of the fit once")
     else:
         fitted = ("training, validation: refitted on the training part; test: the model file, refitted "
                   f"on {built.final.n_samples} samples (training and validation parts)")

@@ -16,17 +16,18 @@ from gfid_moo.data.preparation import (
     min_lowpass_samples, resample, split_at_gaps, stale_rows, window_of,
 )
 
-SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
+SUFFIXES = {".csv": "csv", ".csv.gz": "csv", ".parquet": "parquet", ".pq": "parquet"}
 # Largest |q|, |dq|, |ddq|, |tau| accepted: far beyond any robot, small enough that squares and
 # products in the regressor and the SVD stay finite.
 MAX_ABS = 1e15
 
 
 def _format(path: Path) -> str:
-    try:
-        return SUFFIXES[path.suffix.lower()]
-    except KeyError:
-        raise DataError(f"{path}: unknown file type {path.suffix!r}; use .csv or .parquet") from None
+    name = path.name.lower()
+    for suffix in sorted(SUFFIXES, key=len, reverse=True):
+        if name.endswith(suffix):
+            return SUFFIXES[suffix]
+    raise DataError(f"{path}: unknown file type {path.suffix!r}; use .csv, .csv.gz or .parquet")
 
 
 def check_data_suffix(path) -> Path:
@@ -352,7 +353,8 @@ def write_table(frame: pd.DataFrame, path) -> Path:
     kind = _format(path)
     with atomic_path(path) as tmp:
         if kind == "csv":
-            frame.to_csv(tmp, index=False, float_format="%.17g")
+            frame.to_csv(tmp, index=False, float_format="%.17g",
+                         compression="gzip" if path.name.lower().endswith(".gz") else None)
         else:
             frame.to_parquet(tmp, index=False)
     return path

@@ -38,8 +38,17 @@ def mass_matrices(model, q: np.ndarray) -> np.ndarray:
     return 0.5 * (h + np.swapaxes(h, 1, 2))
 
 
-def check_mass_matrix(model, q_lower, q_upper, n_states: int = DEFAULT_STATES, seed: int = 0) -> MassMatrixCheck:
-    """The model's H(q) at n_states configurations drawn uniformly within [q_lower, q_upper] (Generator(seed))."""
+def has_inertia(structure) -> bool:
+    """Whether a structure models the mass matrix at all (inertia functions or a rigid-body backbone)."""
+    return any(u.kind in ("inertia", "rigid_body") for u in structure.unknowns)
+
+
+def check_mass_matrix(model, q_lower=None, q_upper=None, n_states: int = DEFAULT_STATES,
+                      seed: int = 0) -> MassMatrixCheck:
+    """The model's H(q) at n_states configurations drawn uniformly within [q_lower, q_upper] (Generator(seed));
+    without ranges (a structure without inertia functions) the check of no state, passed."""
+    if q_lower is None:
+        return MassMatrixCheck(0, 0, float("nan"))
     rng = np.random.default_rng(seed)
     q = rng.uniform(np.asarray(q_lower, dtype=float), np.asarray(q_upper, dtype=float),
                     size=(n_states, len(q_lower)))

@@ -116,8 +116,11 @@ class _Objective:
         self.floor = 1e-12 * prior.scale[prior.positive]  # a positive unknown below this counts as 0
 
     def regulariser_hessian(self, theta: np.ndarray) -> np.ndarray:
-        """The Hessian of everything but the data term (for the diagnostics)."""
-        return self(theta)[2] - self.gram
+        """The Hessian of the prior's terms alone (no data term, no barrier): for the diagnostics."""
+        hess = self(theta)[2] - self.gram
+        x = theta[self.positive]
+        hess[self.positive, self.positive] -= BARRIER / x**2
+        return hess
 
     def __call__(self, theta: np.ndarray, derivatives: bool = True):
         nb, ni = self.prior.n_bodies, self.n_inertial
@@ -285,16 +288,23 @@ class CrossValidation:
         return float(np.std(self.fold_errors))
 
 
-def held_out_errors(grams: FoldGrams, fit, measured: np.ndarray, held=None) -> np.ndarray:
+def held_out_errors(grams: FoldGrams, fit, measured: np.ndarray, held=None, per_joint: bool = False):
     """(F,) relative held-out error of fit(training folds) -> theta on each fold of `held` (default all;
-    the folds not in `held` are never held out, always fitted on; see CrossValidation)."""
+    the folds not in `held` are never held out, always fitted on; see CrossValidation); with per_joint also
+    (p,) every joint's RMS error over all held-out samples relative to its RMS torque."""
     held = np.arange(grams.n_folds) if held is None else np.asarray(held)
     scale = np.where(grams.rms_torque() > 0, grams.rms_torque(), 1.0)
     errors = np.empty(len(held))
+    sse = np.zeros(len(scale))
     for i, f in enumerate(held):
         theta = fit(np.delete(held, i))
-        errors[i] = np.mean((grams.rms_error(theta, [f]) / scale)[measured])
-    return errors
+        rms = grams.rms_error(theta, [f])
+        errors[i] = np.mean((rms / scale)[measured])
+        sse += rms**2 * grams.samples[f]
+    if not per_joint:
+        return errors
+    pooled = np.sqrt(sse / max(int(grams.samples[held].sum()), 1)) / scale
+    return errors, np.where(measured, pooled, np.nan)
 
 
 def choose_gamma(prior: ConsistentPrior, grams: FoldGrams, weights: np.ndarray, measured: np.ndarray,

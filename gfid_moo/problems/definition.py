@@ -278,12 +278,12 @@ class ProblemDefinition:
             data, default_test = self.load_data()
             test = test if test is not None else default_test
         structure = self._structure(data.n_joints)
+        split = self._split(data)
+        if self.fit_set != "reduced":  # the fit set's size is known before the reduction
+            self._column_limit(structure, min(len(split.training), self._wanted(structure)), data.n_joints)
         data = mark_unmeasured(structure, data, self.torque_floor)
         test = None if test is None else test.with_measured(data.measured)
-        split = self._split(data)
         training, validation = data.subset(split.training), data.subset(split.validation)
-        if self.fit_set != "reduced":  # the fit set's size is known before the reduction
-            self._column_limit(structure, min(training.n_samples, self._wanted(structure)), data.n_joints)
         training_blocks = regressor_blocks(structure, training)
         reduction = None
         reduced = np.arange(0)

@@ -42,7 +42,8 @@ def relative_rms_percent(tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
 def joint_errors(tau: np.ndarray, data: JointData) -> np.ndarray:
     """(..., p) relative RMS error [%] of predicted tau against the data's, NaN where a joint's torque is not
     measured (JointData.torque_measured)."""
-    return np.where(data.measured, relative_rms_percent(tau, data.tau), np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):  # a dead sensor's column may be all 0
+        return np.where(data.measured, relative_rms_percent(tau, data.tau), np.nan)
 
 
 class Decoded(NamedTuple):

@@ -117,14 +117,15 @@ class MemberFit:
 
     def cross_validate(self, x) -> np.ndarray:
         """(F,) held-out errors of the member (gfid_moo.identification.consistent.CrossValidation)."""
-        return self.evaluate(x)[0]
+        return self.evaluate(x)[0][0]
 
-    def evaluate(self, x) -> tuple[np.ndarray | None, FuzzyGreyBoxModel]:
-        """(held-out errors (F,) or None unless the fit chooses, the member fitted on all of the data)."""
+    def evaluate(self, x) -> tuple[tuple | None, FuzzyGreyBoxModel]:
+        """((held-out errors (F,), per joint (p,)) or None unless the fit chooses, the member fitted on all of
+        the data)."""
         member = self._member(x)
         solver = self._solver(member)
-        errors = held_out_errors(member.grams, solver, self.measured, np.arange(self.folds.n_held)) \
-            if self.chooses else None
+        errors = held_out_errors(member.grams, solver, self.measured, np.arange(self.folds.n_held),
+                                 per_joint=True) if self.chooses else None
         return errors, self._model(member, solver)
 
     def model(self, x) -> FuzzyGreyBoxModel:

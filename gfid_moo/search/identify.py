@@ -19,7 +19,7 @@ from gfid_moo.coding.gray_problem import GrayCodedProblem
 from gfid_moo.search.checkpoint import Checkpoint, CheckpointCallback
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel
-from gfid_moo.greybox.mass_matrix import MassMatrixCheck, check_mass_matrix
+from gfid_moo.greybox.mass_matrix import MassMatrixCheck, check_mass_matrix, has_inertia
 from gfid_moo.operators.archive import NonDominatedArchive
 from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem, joint_errors
 from gfid_moo.problems.member_fit import MemberFit
@@ -154,10 +154,11 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
              refit: JointData | None = None, validation: JointData | None = None,
              test: JointData | None = None, final: JointData | None = None,
              checkpoint: Checkpoint | None = None, members: MemberFit | None = None,
-             joint_range: tuple | None = None) -> Identification:
+             joint_range: tuple | None = None, positive_definite: bool = True) -> Identification:
     """Minimise the problem's objectives with `algorithm` for n_evals evaluations and choose the model among
     the front's members: the simplest within rel_tol of the best held-out error, whose mass matrix is
-    positive definite at random states within joint_range (q_lower, q_upper; default: the problem's data).
+    positive definite at random states within joint_range (q_lower, q_upper; default: the problem's data;
+    positive_definite=False: no check, e.g. for synthetic models that are not robots).
 
     With `members` that choose (blocked cross-validation), every member is fitted on the members' data and
     scored by its mean held-out error. Otherwise every member's consequents are refitted on `refit` (lsq
@@ -198,16 +199,16 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
     if run_problem is not problem:
         X = run_problem.decode(X)
     n_threads = getattr(problem, "n_threads", 1)
-    if joint_range is None:
-        data = problem.training
-        joint_range = (data.q.min(axis=0), data.q.max(axis=0))
     if members is not None and members.chooses:
         fitted = parallel_map(members.evaluate, X, n_threads)
         models = [model for _, model in fitted]
-        held_out = np.array([errors for errors, _ in fitted])
+        held_out = np.array([errors for (errors, _), _ in fitted])
+        pooled = 100 * np.array([joints for (_, joints), _ in fitted])
         parts = {"training": members.data, "test": test}
         predicted = predictions(models, parts, n_threads)
         errors = member_errors(models, parts, predicted)
+        for j in range(pooled.shape[1]):  # the validation errors of cross-validation: every fold held out once
+            errors.insert(j, f"validation_rel_rms_tau{j + 1}_percent", pooled[:, j])
         errors["cv_error_percent"], errors["cv_spread_percent"] = 100 * held_out.mean(axis=1), 100 * held_out.std(axis=1)
         score, chosen_on = 100 * held_out.mean(axis=1), "cross-validation"
     else:
@@ -225,6 +226,10 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
         if "validation" in predicted:
             score = np.array([problem.error(tau, validation.tau) for tau in predicted["validation"]])
             chosen_on = "validation"
+    if joint_range is None:
+        joint_range = (problem.training.q.min(axis=0), problem.training.q.max(axis=0))
+    if not (positive_definite and has_inertia(problem.layout.structure)):
+        joint_range = ()  # no inertia function: no mass matrix to check
     checks = [check_mass_matrix(model, *joint_range) for model in models]
     errors["mass_matrix_min_eigenvalue"] = [c.min_eigenvalue for c in checks]
     errors["mass_matrix_positive_definite"] = [c.passed for c in checks]
