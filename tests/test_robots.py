@@ -132,13 +132,6 @@ def test_a_corrupt_urdf_is_named_in_the_error(tmp_path):
         load_robot(str(path))
 
 
-def test_a_continuous_joint_is_rejected_because_nq_differs_from_nv(tmp_path):
-    path = tmp_path / "wheel.urdf"
-    path.write_text(SIMPLE_URDF.format(name="wheel", kind="continuous", limit=""))
-    with pytest.raises(RobotError, match=r"wheel\.urdf.*j1.*nq != nv"):
-        load_robot(path)
-
-
 def test_an_unknown_name_lists_the_known_robots():
     with pytest.raises(RobotError, match="scara"):
         load_robot("puma560")

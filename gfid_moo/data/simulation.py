@@ -133,7 +133,8 @@ def pid_gains(robot: Robot, q_samples, bandwidth_rad_s: float = DEFAULT_BANDWIDT
     if not (bandwidth_rad_s > 0):
         raise ValueError(f"bandwidth_rad_s must be > 0, got {bandwidth_rad_s!r}")
     data = robot.model.createData()
-    m = np.mean([np.diag(pin.crba(robot.model, data, q)) for q in np.atleast_2d(q_samples)], axis=0)
+    configurations = robot.configuration(np.atleast_2d(q_samples))
+    m = np.mean([np.diag(pin.crba(robot.model, data, c)) for c in configurations], axis=0)
     w = float(bandwidth_rad_s)
     return PIDGains(kp=3 * m * w**2, kd=3 * m * w, ki=m * w**3)
 
@@ -162,6 +163,14 @@ def _check_samples(n_samples, minimum: int) -> int:
     if isinstance(n_samples, bool) or int(n_samples) != n_samples or n_samples < minimum:
         raise ValueError(f"n_samples must be an integer >= {minimum}, got {n_samples!r}")
     return int(n_samples)
+
+
+def _aba(robot: Robot):
+    """pin.aba taking joint values q (p,): pin.aba itself for a robot without continuous joints."""
+    if not robot.continuous.any():
+        return pin.aba
+    configuration, aba = robot.configuration, pin.aba
+    return lambda model, data, q, dq, tau: aba(model, data, configuration(q), dq, tau)
 
 
 def _run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarray, h_s: float,
@@ -197,7 +206,7 @@ def _run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarra
     q, dq, q_sum = state[:p], state[p:2 * p], state[2 * p:]
     q[:] = ref_q[0]
     dq[:] = ref_dq[0]
-    aba, dot = pin.aba, np.dot
+    aba, dot = _aba(robot), np.dot
 
     n_log = (n_steps - n_warmup) // ratio
     q_log, dq_log, tau_log = (np.empty((n_log, p)) for _ in range(3))
@@ -407,6 +416,7 @@ def _sample_between_steps(robot: Robot, q_all, dq_all, held, t_s, h_s: float, n_
     """True q, dq at instants t_s between control steps (a partial midpoint step with the held torque,
     the robot's friction included), the mean applied torque over [t - h/2, t + h/2] and the step index."""
     model, data = robot.model, robot.model.createData()
+    aba = _aba(robot)
     position = t_s / h_s + n_warmup
     step = np.minimum(np.floor(position).astype(int), len(q_all) - 1)
     s_all = (position - step) * h_s
@@ -419,9 +429,9 @@ def _sample_between_steps(robot: Robot, q_all, dq_all, held, t_s, h_s: float, n_
 
     for k, (n, s) in enumerate(zip(step, s_all)):
         q, dq, u = q_all[n], dq_all[n], held[n]
-        ddq1 = pin.aba(model, data, q, dq, net(u, dq))
+        ddq1 = aba(model, data, q, dq, net(u, dq))
         dq_mid = dq + 0.5 * s * ddq1
-        ddq2 = pin.aba(model, data, q + 0.5 * s * dq, dq_mid, net(u, dq_mid))
+        ddq2 = aba(model, data, q + 0.5 * s * dq, dq_mid, net(u, dq_mid))
         q_out[k] = q + s * dq_mid
         dq_out[k] = dq + s * ddq2
     # the window [t - h/2, t + h/2] covers the end of step `first` and the start of step first + 1

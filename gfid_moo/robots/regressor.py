@@ -33,8 +33,9 @@ def rigid_body_regressor(robot: Robot, q, dq, ddq) -> np.ndarray:
     data = model.createData()
     n_inertial = 10 * (model.njoints - 1)
     y = np.zeros((len(q), p, n_inertial + p))
+    configuration = robot.configuration(q)
     for i in range(len(q)):
-        y[i, :, :n_inertial] = pin.computeJointTorqueRegressor(model, data, q[i], dq[i], ddq[i])
+        y[i, :, :n_inertial] = pin.computeJointTorqueRegressor(model, data, configuration[i], dq[i], ddq[i])
     diagonal = np.arange(p)
     y[:, diagonal, n_inertial + diagonal] = ddq
     return y

@@ -1,7 +1,8 @@
 """What a robot is: a Pinocchio model with friction and the ranges a path may use.
 
 The `Robot` is an immutable description (Pinocchio's Model/Data split): it holds
-no work buffers; every method that computes creates its own `pin.Data`.
+no work buffers; every method that computes creates its own `pin.Data`. q is one value
+per joint; `Robot.configuration` maps it to Pinocchio's (cos q, sin q of continuous joints).
 """
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from gfid_moo.robots.joints import JointMap, joint_kinds, unsupported_joints
 
 PARITIES = ("all", "even", "odd")
 DEFAULT_FRICTION_EPS = 0.02  # [rad/s | m/s]: tanh(dq / eps) reaches 0.96 of sign(dq) at 2 eps
@@ -21,9 +23,8 @@ class RobotError(ValueError):
 
 
 def prismatic_joints(model: pin.Model) -> np.ndarray:
-    """(nv,) True for prismatic joints (PX, PY, PZ, unaligned), False for revolute ones."""
-    kinds = [model.joints[j].shortname() for j in range(1, model.njoints)]
-    return np.array([k.startswith("JointModelP") and not k.startswith("JointModelPlanar") for k in kinds])
+    """(nv,) True for prismatic joints (PX, PY, PZ, unaligned), False for revolute and continuous ones."""
+    return np.array([kind == "prismatic" for kind in joint_kinds(model)])
 
 
 def _vector(name: str, value, n: int, robot: str) -> np.ndarray:
@@ -77,14 +78,12 @@ class Robot:
         model = self.model
         if not isinstance(model, pin.Model):
             raise RobotError(f"robot {self.name!r}: model must be a pinocchio.Model, got {type(model).__name__}")
-        bad = [model.names[j] for j in range(1, model.njoints) if model.joints[j].nq != model.joints[j].nv]
-        if bad or model.nq != model.nv:
-            raise RobotError(
-                f"robot {self.name!r}: joints {bad} have nq != nv (e.g. continuous, spherical or free joints); "
-                "only revolute and prismatic joints are supported"
-            )
+        unsupported = unsupported_joints(model)
+        if unsupported:
+            raise RobotError(f"robot {self.name!r}: {unsupported}")
         if model.nv == 0:
             raise RobotError(f"robot {self.name!r}: the model has no joints")
+        object.__setattr__(self, "_joint_map", JointMap.of(model))
         p = model.nv
         for name in ("friction", "q_lower", "q_upper", "dq_max"):
             object.__setattr__(self, name, _vector(name, getattr(self, name), p, self.name))
@@ -128,6 +127,18 @@ class Robot:
         return prismatic_joints(self.model)
 
     @property
+    def continuous(self) -> np.ndarray:
+        """(p,) True where the joint is continuous (revolute unbounded: q wraps, no position limits)."""
+        return np.array([kind == "continuous" for kind in joint_kinds(self.model)])
+
+    def configuration(self, q) -> np.ndarray:
+        """Pinocchio's configuration (..., nq) of joint values q (..., p): cos q, sin q for continuous
+        joints; q itself (as float) for a robot without them."""
+        if np.shape(q)[-1:] != (self.n_joints,):
+            raise RobotError(f"robot {self.name!r}: q must have shape (..., {self.n_joints}), got {np.shape(q)}")
+        return self._joint_map.configuration(q)
+
+    @property
     def has_nonlinear_friction(self) -> bool:
         return bool(np.any(self.coulomb) or np.any(self.stribeck))
 
@@ -157,15 +168,16 @@ class Robot:
         q, dq, ddq = self._states(np.atleast_2d(q), np.atleast_2d(dq), np.atleast_2d(ddq))
         data = self.model.createData()
         tau = np.empty_like(q)
+        configuration = self.configuration(q)
         for k in range(len(q)):
-            tau[k] = pin.rnea(self.model, data, q[k], dq[k], ddq[k])
+            tau[k] = pin.rnea(self.model, data, configuration[k], dq[k], ddq[k])
         tau = tau + self.friction * dq
         return tau + self.nonlinear_friction(dq) if self.has_nonlinear_friction else tau
 
     def mass_matrix(self, q) -> np.ndarray:
         """(p, p) joint-space inertia H(q) of eq. (2), armature on the diagonal (crba)."""
         q = np.asarray(q, dtype=float).reshape(self.n_joints)
-        return np.array(pin.crba(self.model, self.model.createData(), q))
+        return np.array(pin.crba(self.model, self.model.createData(), self.configuration(q)))
 
     def forward_dynamics(self, q, dq, tau) -> np.ndarray:
         """(K, p) accelerations for motor torques tau (friction subtracted), by aba."""
@@ -174,7 +186,8 @@ class Robot:
         net = tau - self.friction * dq
         if self.has_nonlinear_friction:
             net = net - self.nonlinear_friction(dq)
-        return np.array([pin.aba(self.model, data, q[k], dq[k], net[k]) for k in range(len(q))])
+        configuration = self.configuration(q)
+        return np.array([pin.aba(self.model, data, configuration[k], dq[k], net[k]) for k in range(len(q))])
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, {self.n_joints} joints)"

@@ -16,8 +16,10 @@ every URDF robot gets, unless given explicitly (documented defaults):
   N m s/rad for revolute joints, kg and N s/m for prismatic ones.
 - Path ranges: the URDF's position limits, clamped to [-pi, pi] rad for
   revolute joints (a +-2 pi joint's path stays within one turn); joints
-  without limits get [-pi, pi] rad or [-0.5, 0.5] m. Speed limits: the URDF's
-  velocity limits, or 2 rad/s (0.5 m/s) where the URDF gives none.
+  without limits, continuous ones among them, get [-pi, pi] rad or
+  [-0.5, 0.5] m. Speed limits: the URDF's velocity limits, or 2 rad/s
+  (0.5 m/s) where the URDF gives none.
+Continuous joints keep one angle in q (gfid_moo.robots.joints).
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from gfid_moo.robots.joints import JointMap, joint_kinds, unsupported_joints
 from gfid_moo.robots.robot import Robot, RobotError, prismatic_joints
 
 ARMATURE_FRACTION = 0.5
@@ -71,13 +74,10 @@ def _build_model(path: Path, locked: tuple[str, ...]) -> pin.Model:
         if missing:
             raise RobotError(f"{path}: joints {missing} to lock are not in the model")
         ids = [model.getJointId(n) for n in locked]
-        model = pin.buildReducedModel(model, ids, pin.neutral(model))
-    bad = [model.names[j] for j in range(1, model.njoints) if model.joints[j].nq != model.joints[j].nv]
-    if bad:
-        raise RobotError(
-            f"{path}: joints {bad} have nq != nv (continuous, spherical, planar or free joints); "
-            "only revolute and prismatic joints are supported"
-        )
+        model = pin.buildReducedModel(model, ids, pin.neutral(model))  # Pinocchio's configuration of q = 0
+    unsupported = unsupported_joints(model)
+    if unsupported:
+        raise RobotError(f"{path}: {unsupported}")
     if model.nv == 0:
         raise RobotError(f"{path}: the URDF has no movable joints")
     return model
@@ -86,9 +86,11 @@ def _build_model(path: Path, locked: tuple[str, ...]) -> pin.Model:
 def path_ranges(model: pin.Model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """q_lower, q_upper, dq_max for paths, from the URDF limits (module docstring)."""
     prismatic = prismatic_joints(model)
-    lower = np.array(model.lowerPositionLimit, dtype=float)
-    upper = np.array(model.upperPositionLimit, dtype=float)
-    unlimited = ~(np.isfinite(lower) & np.isfinite(upper) & (upper > lower))
+    idx_q = [model.joints[j].idx_q for j in range(1, model.njoints)]
+    lower = np.array(model.lowerPositionLimit, dtype=float)[idx_q]
+    upper = np.array(model.upperPositionLimit, dtype=float)[idx_q]
+    continuous = np.array([kind == "continuous" for kind in joint_kinds(model)])
+    unlimited = continuous | ~(np.isfinite(lower) & np.isfinite(upper) & (upper > lower))
     default = np.where(prismatic, UNLIMITED_PRISMATIC_M, UNLIMITED_REVOLUTE_RAD)
     lower = np.where(unlimited, -default, lower)
     upper = np.where(unlimited, default, upper)
@@ -104,7 +106,8 @@ def mean_joint_inertia(model: pin.Model, q_lower, q_upper, n_samples: int = DEFA
     """Mean diagonal of H(q) without armature over configurations uniform in the range (fixed generator)."""
     rng = np.random.default_rng(0)
     data = model.createData()
-    h = [np.diag(pin.crba(model, data, rng.uniform(q_lower, q_upper))) for _ in range(n_samples)]
+    configuration = JointMap.of(model).configuration
+    h = [np.diag(pin.crba(model, data, configuration(rng.uniform(q_lower, q_upper)))) for _ in range(n_samples)]
     return np.mean(h, axis=0) - np.asarray(model.armature, dtype=float)
 
 
