@@ -138,6 +138,8 @@ def add_data_arguments(command, problem_file: bool = False) -> None:
                        help=f"zero-phase Butterworth on q, dq, tau, ddq by central differences "
                             f"(0: Savitzky-Golay; {default('lowpass_hz')})")
     group.add_argument("--lowpass-order", type=int, default=None, help=f"Butterworth order ({default('lowpass_order')})")
+    group.add_argument("--trim-edges", action=argparse.BooleanOptionalAction, default=None,
+                       help=f"leave out the samples at segment ends the filter cannot estimate ({default('trim_edges')})")
     group.add_argument("--period-s", type=float, default=None,
                        help=f"decimate to this period after filtering [s] ({default('period_s')})")
     group.add_argument("--test-window", type=float, nargs=2, default=None, metavar=("START", "STOP"),
@@ -392,6 +394,7 @@ def cmd_identify(args) -> int:
                     "refit": built.refit.n_samples, "final": built.final.n_samples,
                     "test": 0 if built.test is None else built.test.n_samples},
         "unmeasured_torques": built.data.meta.get("unmeasured_torques", []),
+        "robust": built.data.meta.get("robust", {"loss": "off"}),
         "max_columns": problem.max_columns,
         "chosen": chosen,
         "constants_only": {f"{part}_rel_rms_percent": [float(constants_only[c]) for c in constants_only.index

@@ -25,8 +25,9 @@ def test_missing_accelerations_are_estimated_from_the_velocity(tmp_path):
     frame = joint_data_frame(JointData(t, q, dq, np.zeros_like(q), q.copy()))
     frame.drop(columns=["ddq1", "ddq2"]).to_csv(tmp_path / "no_ddq.csv", index=False)
     loaded = read_joint_data(tmp_path / "no_ddq.csv")
-    expected = np.column_stack([-np.sin(t), -2 * np.cos(2 * t)])
-    np.testing.assert_allclose(loaded.ddq[20:-20], expected[20:-20], atol=1e-5)
+    expected = np.column_stack([-np.sin(t), -2 * np.cos(2 * t)])[10:-10]  # the filter's edges left out
+    np.testing.assert_allclose(loaded.t_s, t[10:-10])
+    np.testing.assert_allclose(loaded.ddq[10:-10], expected[10:-10], atol=1e-5)
     assert loaded.meta["accelerations"] == "estimated"
 
 

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from gfid_moo.cli import build_parser, data_arguments, main
-from gfid_moo.data.derivatives import filter_and_differentiate
+from gfid_moo.data.derivatives import DEFAULT_WINDOW, filter_and_differentiate
 from gfid_moo.data.files import joint_data_frame, read_experiments, read_joint_data, write_joint_data
 from gfid_moo.data.joint_data import DataError, JointData, RawLog
 from gfid_moo.data.preparation import LogOptions, Segment, butterworth, lowpass, stale_rows
@@ -44,19 +44,27 @@ def take_rows(log: RawLog, rows) -> RawLog:
     return RawLog(log.t_s[rows], log.q[rows], log.dq[rows], log.tau[rows])
 
 
+NO_TRIM = LogOptions(trim_edges=False)  # the preparation's mechanics, exactly: no edge left out
+
+
 # --- defaults unchanged -------------------------------------------------------
 
-def test_a_uniform_file_reads_exactly_as_before_with_the_default_settings(tmp_path):
+def test_a_uniform_file_reads_as_its_whole_filter_without_the_edges_with_the_default_settings(tmp_path):
     log = sine_log(500, dt=0.005)
     path = write_raw(tmp_path, log)
     data = read_joint_data(path)
     expected = filter_and_differentiate(log.t_s, log.q, log.dq, log.tau)
+    edge = DEFAULT_WINDOW // 2  # the Savitzky-Golay window's half at each end: not estimated
     for name in ("q", "dq", "ddq", "tau"):
-        np.testing.assert_array_equal(getattr(data, name), expected[name])
-    assert data.meta == {"file": str(path), "accelerations": "estimated"} and data.segment is None
+        np.testing.assert_array_equal(getattr(data, name), expected[name][edge:-edge])
+    assert data.meta["notes"] == [f"{path}: {2 * edge} samples at the ends of 1 segment(s) left out (the filter's edges)"]
+    assert data.segment is None
     same, test = read_experiments([path])
     assert test is None and same.segment is None
     np.testing.assert_array_equal(same.ddq, data.ddq)
+    untrimmed = read_joint_data(path, options=LogOptions(trim_edges=False))
+    np.testing.assert_array_equal(untrimmed.ddq, expected["ddq"])
+    assert "notes" not in untrimmed.meta
 
 
 def test_the_command_line_defaults_are_the_problem_file_defaults():
@@ -135,12 +143,15 @@ def test_a_gap_splits_the_log_and_nothing_is_filtered_across_it(tmp_path):
     log = sine_log(2000)
     keep = np.r_[0:900, 920:2000]  # a gap of 21 steps at row 900 of the file
     path = write_raw(tmp_path, take_rows(log, keep))
-    data = read_joint_data(path, options=LogOptions(resample="linear", resample_s=DT))
+    data = read_joint_data(path, options=LogOptions(trim_edges=False, resample="linear", resample_s=DT))
     assert data.n_segments == 2 and list(np.bincount(data.segment)) == [900, 1080]
     assert any("split at 1 gap(s)" in n and "row(s) 900" in n for n in data.meta["notes"])
-    before = read_joint_data(write_raw(tmp_path, take_rows(log, np.r_[0:900]), "a.csv"))
-    after = read_joint_data(write_raw(tmp_path, take_rows(log, np.r_[920:2000]), "b.csv"))
+    before = read_joint_data(write_raw(tmp_path, take_rows(log, np.r_[0:900]), "a.csv"), options=NO_TRIM)
+    after = read_joint_data(write_raw(tmp_path, take_rows(log, np.r_[920:2000]), "b.csv"), options=NO_TRIM)
     np.testing.assert_allclose(data.ddq, np.vstack([before.ddq, after.ddq]), atol=1e-9)
+    trimmed = read_joint_data(path, options=LogOptions(resample="linear", resample_s=DT))
+    assert list(np.bincount(trimmed.segment)) == [880, 1060]  # the filter's edges at both gaps' sides and ends
+    assert any("40 samples at the ends of 2 segment(s) left out" in n for n in trimmed.meta["notes"])
 
 
 def test_a_gap_with_resampling_off_is_refused_naming_row_and_time(tmp_path):
@@ -175,11 +186,11 @@ def test_the_butterworth_filtfilt_has_zero_phase():
 def test_the_low_pass_acts_alike_on_q_dq_and_tau_and_ddq_is_the_central_difference(tmp_path):
     log = sine_log(3000)
     same = RawLog(log.t_s, log.q, log.q.copy(), log.q.copy())
-    data = read_joint_data(write_raw(tmp_path, same), options=LogOptions(lowpass_hz=15.0))
+    data = read_joint_data(write_raw(tmp_path, same), options=LogOptions(trim_edges=False, lowpass_hz=15.0))
     np.testing.assert_array_equal(data.q, data.dq)
     np.testing.assert_array_equal(data.q, data.tau)
     np.testing.assert_allclose(data.ddq, np.gradient(data.dq, DT, axis=0, edge_order=2), rtol=1e-12)
-    smooth = read_joint_data(write_raw(tmp_path, log, "sine.csv"), options=LogOptions(lowpass_hz=15.0))
+    smooth = read_joint_data(write_raw(tmp_path, log, "sine.csv"), options=LogOptions(trim_edges=False, lowpass_hz=15.0))
     w = 2 * np.pi * np.array([1.0, 2.5])
     np.testing.assert_allclose(smooth.ddq[300:-300], -w ** 2 * np.sin(np.outer(log.t_s, w))[300:-300], rtol=0,
                                atol=2e-3 * w.max() ** 2)
@@ -187,8 +198,8 @@ def test_the_low_pass_acts_alike_on_q_dq_and_tau_and_ddq_is_the_central_differen
 
 def test_decimation_keeps_every_nth_filtered_sample(tmp_path):
     path = write_raw(tmp_path, sine_log(3000))
-    full = read_joint_data(path, options=LogOptions(lowpass_hz=15.0))
-    decimated = read_joint_data(path, options=LogOptions(lowpass_hz=15.0, period_s=0.005))
+    full = read_joint_data(path, options=LogOptions(trim_edges=False, lowpass_hz=15.0))
+    decimated = read_joint_data(path, options=LogOptions(trim_edges=False, lowpass_hz=15.0, period_s=0.005))
     np.testing.assert_allclose(np.diff(decimated.t_s), 0.005, atol=1e-12)
     for name in ("t_s", "q", "dq", "ddq", "tau"):
         np.testing.assert_array_equal(getattr(decimated, name), getattr(full, name)[::5])
@@ -227,12 +238,12 @@ def test_bad_preparation_settings_are_refused_naming_the_setting(options, messag
 def test_several_files_are_one_training_set_never_differentiated_across_files(tmp_path):
     first, second = sine_log(600), sine_log(800, t0=0.3)  # the second overlaps the first in t
     paths = [write_raw(tmp_path, first, "a.csv"), write_raw(tmp_path, second, "b.csv")]
-    data, test = read_experiments(paths)
-    alone = [read_joint_data(p) for p in paths]
+    data, test = read_experiments(paths, NO_TRIM)
+    alone = [read_joint_data(p, options=NO_TRIM) for p in paths]
     assert test is None and list(np.bincount(data.segment)) == [600, 800]
     for name in ("t_s", "q", "dq", "ddq", "tau"):
         np.testing.assert_array_equal(getattr(data, name), np.concatenate([getattr(a, name) for a in alone]))
-    back = read_joint_data(write_joint_data(data, tmp_path / "both.csv"))  # the segment column keeps them apart
+    back = read_joint_data(write_joint_data(data, tmp_path / "both.csv"), options=NO_TRIM)  # the segment column keeps them apart
     np.testing.assert_array_equal(back.segment, data.segment)
     np.testing.assert_array_equal(back.ddq, data.ddq)
 
@@ -246,7 +257,7 @@ def test_files_of_different_joint_counts_are_refused(tmp_path):
 def test_a_test_window_is_cut_out_before_any_filter(tmp_path):
     log = sine_log(3000)
     path = write_raw(tmp_path, log)
-    options = LogOptions(lowpass_hz=15.0, test_window=(1.2, 1.8))
+    options = LogOptions(trim_edges=False, lowpass_hz=15.0, test_window=(1.2, 1.8))
     training, test = read_experiments([path], options)
     assert np.all((test.t_s >= 1.2) & (test.t_s < 1.8)) and test.n_samples == 600
     assert not np.any((training.t_s >= 1.2) & (training.t_s < 1.8)) and training.n_segments == 2
@@ -272,22 +283,22 @@ def test_problem_files_take_the_preparation_settings(tmp_path):
     write_raw(tmp_path, sine_log(3000), "a.csv")
     write_raw(tmp_path, sine_log(2000, t0=5.0), "b.csv")
     path = tmp_path / "p.toml"
-    path.write_text('[data]\nfiles = ["a.csv", "b.csv"]\nlowpass_hz = 15\nperiod_s = 0.002\n'
+    path.write_text('[data]\ntrim_edges = false\nfiles = ["a.csv", "b.csv"]\nlowpass_hz = 15\nperiod_s = 0.002\n'
                     'test_window = [1.0, 1.5]\n')
     definition = ProblemDefinition.from_toml(path)
-    assert definition.log_options() == LogOptions(lowpass_hz=15.0, period_s=0.002, test_window=(1.0, 1.5))
+    assert definition.log_options() == LogOptions(trim_edges=False, lowpass_hz=15.0, period_s=0.002, test_window=(1.0, 1.5))
     data, test = definition.load_data()
     assert test.n_samples == 250 and data.n_samples == (3000 - 500) // 2 + 1000 and data.n_segments == 3
 
 
 @pytest.mark.parametrize("text, message", [
-    ('[data]\nfile = "a.csv"\nlowpass_order = 0\n', r"p.toml: data.lowpass_order must be an integer in \[1, 10\]"),
-    ('[data]\nfile = "a.csv"\ntest_window = [2.0, 1.0]\n', "p.toml: data.test_window must be"),
-    ('[data]\nfile = "a.csv"\nresample = "spline"\n', "p.toml: data.resample must be one of"),
-    ('[data]\nfiles = "a.csv"\n', "p.toml: data.files must be list"),
-    ('[data]\nfiles = []\n', "p.toml: data.files must be a non-empty list"),
-    ('[data]\nfile = "a.csv"\nfiles = ["a.csv"]\n', "p.toml: give data.file or data.files, not both"),
-    ('[data]\nfile = "a.csv"\ntest_file = "a.csv"\ntest_window = [0.0, 1.0]\n', "p.toml: give data.test_file or"),
+    ('[data]\ntrim_edges = false\nfile = "a.csv"\nlowpass_order = 0\n', r"p.toml: data.lowpass_order must be an integer in \[1, 10\]"),
+    ('[data]\ntrim_edges = false\nfile = "a.csv"\ntest_window = [2.0, 1.0]\n', "p.toml: data.test_window must be"),
+    ('[data]\ntrim_edges = false\nfile = "a.csv"\nresample = "spline"\n', "p.toml: data.resample must be one of"),
+    ('[data]\ntrim_edges = false\nfiles = "a.csv"\n', "p.toml: data.files must be list"),
+    ('[data]\ntrim_edges = false\nfiles = []\n', "p.toml: data.files must be a non-empty list"),
+    ('[data]\ntrim_edges = false\nfile = "a.csv"\nfiles = ["a.csv"]\n', "p.toml: give data.file or data.files, not both"),
+    ('[data]\ntrim_edges = false\nfile = "a.csv"\ntest_file = "a.csv"\ntest_window = [0.0, 1.0]\n', "p.toml: give data.test_file or"),
 ])
 def test_bad_preparation_settings_in_a_problem_file_name_file_and_key(tmp_path, text, message):
     path = tmp_path / "p.toml"
@@ -308,7 +319,7 @@ def test_lsq_reads_raw_logs_with_the_preparation_options_and_says_what_it_did(tm
     path = write_raw(tmp_path, simulate_log(scara, 3000, dt_s=DT, jitter_s=0.6e-3, stale_fraction=0.05))
     assert main(["lsq", str(path)]) == 2
     assert "time does not increase" in capsys.readouterr().err
-    assert main(["lsq", str(path), str(path), "--drop-stale", "--resample", "linear", "--resample-s", "0.001",
+    assert main(["lsq", str(path), str(path), "--no-trim-edges", "--drop-stale", "--resample", "linear", "--resample-s", "0.001",
                  "--lowpass-hz", "20", "--period-s", "0.005", "--test-fraction", "0.8", "1", "--json"]) == 0
     captured = capsys.readouterr()
     assert "150 stale rows dropped" in captured.err and "resampled (linear) onto t = k * 0.001 s" in captured.err
@@ -331,7 +342,7 @@ def test_identify_takes_a_test_window_in_place_of_the_problem_file_test(tmp_path
 
 def test_a_log_without_jitter_is_simulate_pid_before_its_filter(tmp_path, scara):
     log = simulate_log(scara, 600, seed=4, dt_s=DT)
-    data = read_joint_data(write_raw(tmp_path, log))
+    data = read_joint_data(write_raw(tmp_path, log), options=NO_TRIM)
     expected = simulate_pid(scara, 600, seed=4, dt_s=DT)
     for name in ("t_s", "q", "dq", "ddq", "tau"):
         np.testing.assert_array_equal(getattr(data, name), getattr(expected, name))
@@ -350,7 +361,7 @@ def test_simulate_writes_jittered_logs_with_nonlinear_friction_that_the_reader_a
                  "--stale-fraction", "0.02", "--coulomb", "2,1,20,0.3", "--stribeck", "1", "--out", str(out)]) == 0
     frame = pd.read_csv(out)
     assert len(frame) == 2040 and "ddq1" not in frame.columns
-    data = read_joint_data(out, options=LogOptions(drop_stale=True, resample="cubic", resample_s=DT))
+    data = read_joint_data(out, options=LogOptions(trim_edges=False, drop_stale=True, resample="cubic", resample_s=DT))
     assert data.meta["stale_rows_dropped"] == 40 and data.n_samples > 1990
     assert main(["simulate", "--robot", "scara", "--samples", "300", "--test-path", "--jitter-ms", "1",
                  "--out", str(out)]) == 2

@@ -11,7 +11,8 @@ import pandas as pd
 from gfid_moo.atomic import atomic_path
 from gfid_moo.data.joint_data import DataError, JointData, RawLog
 from gfid_moo.data.preparation import (
-    LogOptions, Segment, butterworth, check_uniform, cut_window, decimation_ratio, filter_segment, grid_step,
+    LogOptions, Segment, butterworth, check_uniform, cut_window, decimation_ratio, edge_samples, filter_segment,
+    grid_step,
     median_step,
     min_lowpass_samples, resample, split_at_gaps, stale_rows, window_of,
 )
@@ -289,8 +290,9 @@ def _cut(pieces: list[Segment], options: LogOptions, t_s: np.ndarray):
 
 
 def _filtered(pieces: list[Segment], path: Path, options: LogOptions, notes: list[str]) -> list[Segment]:
-    """Every segment low-passed, differentiated and decimated apart; segments too short to filter dropped."""
-    out, short = [], []
+    """Every segment low-passed, differentiated and decimated apart, without the samples at its ends the filter
+    cannot estimate (trim_edges); segments too short to filter dropped."""
+    out, short, edges = [], [], 0
     for piece in pieces:
         dt = median_step(piece.t) if piece.n > 1 else math.nan
         sos, needed = None, 3
@@ -302,12 +304,17 @@ def _filtered(pieces: list[Segment], path: Path, options: LogOptions, notes: lis
             raise DataError(f"{path}: lowpass_hz = {options.lowpass_hz:g} Hz is not below the Nyquist frequency "
                             f"{0.5 / (ratio * dt):.6g} Hz of period_s = {options.period_s:g} s: the decimated data "
                             "would alias")
-        if piece.n < needed:
+        trim = -(-edge_samples(sos) // ratio) * ratio if options.trim_edges else 0  # on the decimated grid
+        if piece.n < max(needed, 2 * trim + ratio):
             short.append(piece)
             continue
-        out.append(filter_segment(piece, dt, sos, ratio))
+        filtered = filter_segment(piece, dt, sos, ratio, trim)
+        edges += len(range(0, piece.n, ratio)) - filtered.n
+        out.append(filtered)
+    if edges:
+        notes.append(f"{path}: {edges} samples at the ends of {len(out)} segment(s) left out (the filter's edges)")
     if short and (out or len(pieces) > 1):
-        notes.append(f"{path}: {len(short)} segment(s) of fewer than {needed} samples dropped (from row(s) "
+        notes.append(f"{path}: {len(short)} segment(s) too short to filter dropped (from row(s) "
                      f"{', '.join(str(int(p.row[0])) for p in short[:10])})")
     elif short:
         raise DataError(f"{path}: too few samples ({short[0].n}) to estimate accelerations")

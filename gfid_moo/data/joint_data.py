@@ -34,6 +34,8 @@ class JointData(_Samples):
     `experiment` (K,) ints, or None for one: the file each sample comes from.
     `torque_measured` (p,) bools, or None for all: False where a joint's torque column holds no
     measurement; such a joint is left out of every fit and error.
+    `weight` (K, p) in [0, 1], or None for all 1: each equation's weight in every fit (robust weights:
+    a glitch or a transient gets 0).
     """
 
     t_s: np.ndarray
@@ -46,6 +48,7 @@ class JointData(_Samples):
     segment: np.ndarray | None = field(default=None, compare=False)
     experiment: np.ndarray | None = field(default=None, compare=False)
     torque_measured: np.ndarray | None = field(default=None, compare=False)
+    weight: np.ndarray | None = field(default=None, compare=False)
 
     def __post_init__(self):
         k = len(self.t_s)
@@ -72,6 +75,11 @@ class JointData(_Samples):
             if measured.shape != (p,):
                 raise DataError(f"{self.source}: torque_measured must have shape ({p},), got {measured.shape}")
             object.__setattr__(self, "torque_measured", None if measured.all() else measured)
+        if self.weight is not None:
+            weight = np.asarray(self.weight, dtype=float)
+            if weight.shape != (k, p) or not (np.isfinite(weight).all() and (weight >= 0).all() and (weight <= 1).all()):
+                raise DataError(f"{self.source}: weight must be ({k}, {p}) numbers in [0, 1]")
+            object.__setattr__(self, "weight", weight)
 
     @property
     def n_segments(self) -> int:
@@ -81,6 +89,10 @@ class JointData(_Samples):
     def measured(self) -> np.ndarray:
         """(p,) True for every joint whose torque is measured."""
         return np.ones(self.n_joints, bool) if self.torque_measured is None else self.torque_measured.copy()
+
+    def with_weight(self, weight) -> "JointData":
+        """These data with every equation weighted by weight (K, p) in [0, 1] (None: all 1)."""
+        return replace(self, weight=None if weight is None else np.asarray(weight, dtype=float))
 
     def with_measured(self, measured) -> "JointData":
         """These data with `measured` (p,) saying which torque columns hold a measurement."""
@@ -95,6 +107,7 @@ class JointData(_Samples):
             segment=None if self.segment is None else self.segment[rows],
             experiment=None if self.experiment is None else self.experiment[rows],
             torque_measured=self.torque_measured,
+            weight=None if self.weight is None else self.weight[rows],
         )
 
 

@@ -42,6 +42,8 @@ SIGNALS = ("q", "dq", "tau")
 UNIFORM_RTOL = 1e-3  # a step within this of the median is uniform
 MULTIPLE_RTOL = 1e-6  # period_s / dt within this of a whole number
 GRID_ROUNDING_S = 1e-6
+EDGE_DECAY = 1e-3  # a filter's edge effect counts until its impulse response is below this of its peak
+EDGE_HORIZON = 100_000  # samples of impulse response looked at
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,7 @@ class LogOptions:
     test_fraction: tuple[float, float] | None = None
     columns: tuple[tuple[str, str], ...] | None = None  # (key, the file's column name) of COLUMN_KEYS
     time_scale: float = 1.0  # seconds per unit of the file's t column
+    trim_edges: bool = True  # leave out the samples at a segment's ends that the filter cannot estimate
 
     def __post_init__(self):
         def fail(message):  # messages start with the setting's name (data.NAME in a problem file)
@@ -264,9 +267,24 @@ def decimation_ratio(dt_s: float, period_s: float, source: str) -> int:
     return r
 
 
-def filter_segment(segment: Segment, dt_s: float, sos, ratio: int) -> Segment:
+def edge_samples(sos) -> int:
+    """Samples at each end of a segment that the filter cannot estimate: for the Butterworth (`sos`), until
+    its impulse response has decayed below EDGE_DECAY of its peak; for Savitzky-Golay, half its window."""
+    from gfid_moo.data.derivatives import DEFAULT_WINDOW
+
+    if sos is None:
+        return DEFAULT_WINDOW // 2
+    from scipy.signal import sosfilt
+
+    impulse = np.zeros(EDGE_HORIZON)
+    impulse[0] = 1.0
+    response = np.abs(sosfilt(sos, impulse))
+    return int(np.flatnonzero(response > EDGE_DECAY * response.max())[-1]) + 1
+
+
+def filter_segment(segment: Segment, dt_s: float, sos, ratio: int, trim: int = 0) -> Segment:
     """Low-pass q, dq, tau alike and estimate ddq within one uniform segment (Butterworth when `sos`,
-    else Savitzky-Golay), then keep every ratio-th sample (steps 4, 5)."""
+    else Savitzky-Golay), leave out `trim` samples at each end, then keep every ratio-th sample (steps 4, 5)."""
     from gfid_moo.data.derivatives import filter_and_differentiate
 
     q, dq, tau = (segment.signals[k] for k in SIGNALS)
@@ -276,6 +294,8 @@ def filter_segment(segment: Segment, dt_s: float, sos, ratio: int) -> Segment:
     else:
         out = filter_and_differentiate(segment.t, q, dq, tau)
     filtered = Segment(segment.t, out, segment.row)
+    if trim:
+        filtered = filtered.take(slice(trim, max(segment.n - trim, trim)))
     return filtered if ratio == 1 else filtered.take(slice(None, None, ratio))
 
 

@@ -123,13 +123,14 @@ class Workspace:
     v: np.ndarray | None  # (K, p, n, p) gradient multipliers, None without christoffel terms
     tau: np.ndarray  # (K, p) measured torque
     n_samples: int
+    weight: np.ndarray | None = None  # (K, p) each equation's weight (JointData.weight), None: all 1
 
     def rows(self, rows: slice) -> "Workspace":
         """The samples `rows` of this workspace."""
         pick = lambda a: None if a is None else a[rows]  # noqa: E731
         tau = self.tau[rows]
         x = self.x[rows] if self.x.ndim == 2 else self.x[:, rows]
-        return Workspace(x, self.w[rows], pick(self.v), tau, len(tau))
+        return Workspace(x, self.w[rows], pick(self.v), tau, len(tau), pick(self.weight))
 
     def x_of(self, c: int) -> np.ndarray:
         """(K, n_inputs) inputs of candidate c."""
@@ -137,7 +138,7 @@ class Workspace:
 
     def minus(self, tau: np.ndarray) -> "Workspace":
         """This workspace with `tau` (K, p) taken off the measured torque."""
-        return Workspace(self.x, self.w, self.v, self.tau - tau, self.n_samples)
+        return Workspace(self.x, self.w, self.v, self.tau - tau, self.n_samples, self.weight)
 
     @classmethod
     def of(cls, layout: FuzzyGreyBoxLayout, data: JointData) -> "Workspace":
@@ -148,7 +149,7 @@ class Workspace:
         if structure.velocity_terms == "christoffel":
             v = gradient_multipliers(structure, data.dq)
         return cls(layout.normalise(data.q, data.dq), multipliers(structure, data.q, data.dq, data.ddq), v, data.tau,
-                   data.n_samples)
+                   data.n_samples, data.weight)
 
 
 def _gradient_term(layout: FuzzyGreyBoxLayout, ws: Workspace, u: int, c: int, d_dx: np.ndarray) -> np.ndarray:
@@ -226,6 +227,8 @@ class LeastSquaresFit:
         joint's rows weighted."""
         weights = np.ones(ws.tau.shape[1]) if self.joint_weights is None else self.joint_weights
         row_weight = np.tile(weights, ws.n_samples)
+        if ws.weight is not None:  # rows times sqrt(weight): weighted least squares
+            row_weight = row_weight * np.sqrt(ws.weight).reshape(-1)
         design = self.columns(layout, premise, fls_on, ws, max_columns)
         np.multiply(design.a, row_weight[None, :, None], out=design.a)
         unweight = np.divide(1.0, row_weight, out=np.zeros_like(row_weight), where=row_weight > 0)

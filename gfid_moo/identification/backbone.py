@@ -206,7 +206,7 @@ def accumulate(design_of, data: JointData, folds: Folds) -> FoldGrams:
         for start in range(0, data.n_samples, CHUNK_SAMPLES):
             rows = slice(start, start + CHUNK_SAMPLES)
             chunk = data.subset(rows)
-            yield design_of(chunk), chunk.tau, folds.labels[rows]
+            yield design_of(chunk), chunk.tau, folds.labels[rows], chunk.weight
 
     return FoldGrams.accumulate(chunks(), folds.n_groups)
 
@@ -245,7 +245,7 @@ class BackboneFit:
         """The backbone as the structure's constant model."""
         n = self.structure.n_unknowns
         return ConstantModel(self.structure, self.x_, self.std_, self.cond_, float("nan"), np.zeros(0), np.ones(n),
-                             len(self.structure.constant_indices), int(self.grams.samples.sum()), self.residual_rms())
+                             len(self.structure.constant_indices), int(self.grams.counts[:, 0].sum()), self.residual_rms())
 
     def physical_parameters(self) -> dict:
         """{name: value}: every body's inertial parameters, the armatures, then friction and offsets."""

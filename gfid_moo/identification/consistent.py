@@ -216,57 +216,65 @@ class NormalSystem(NamedTuple):
 
 @dataclass(frozen=True, eq=False)
 class FoldGrams:
-    """Normal equations of a weighted regressor per fold and joint: G (F, p, n, n), g (F, p, n),
-    c = tau_j' tau_j (F, p), samples (F,); unweighted, so any joint weighting is a sum."""
+    """Normal equations of a regressor per fold and joint: G (F, p, n, n), g (F, p, n), c = tau_j' tau_j (F, p),
+    with each equation's weight (JointData.weight) where given, and the weights' sums (F, p) (the sample counts
+    when unweighted); any joint weighting is then a sum."""
 
     gram: np.ndarray
     rhs: np.ndarray
     tau2: np.ndarray
-    samples: np.ndarray
+    counts: np.ndarray  # (F, p) sum of the equations' weights
 
     @classmethod
     def accumulate(cls, chunks, n_folds: int) -> "FoldGrams":
-        """From (design (k, p, n), tau (k, p), fold (k,) ints in [0, n_folds)) chunks."""
-        gram = rhs = tau2 = None
-        samples = np.zeros(n_folds, dtype=np.int64)
-        for design, tau, fold in chunks:
+        """From (design (k, p, n), tau (k, p), fold (k,) ints in [0, n_folds), weight (k, p) or None) chunks."""
+        gram = rhs = tau2 = counts = None
+        for design, tau, fold, weight in chunks:
             k, p, n = design.shape
             if gram is None:
-                gram, rhs, tau2 = np.zeros((n_folds, p, n, n)), np.zeros((n_folds, p, n)), np.zeros((n_folds, p))
+                gram, rhs = np.zeros((n_folds, p, n, n)), np.zeros((n_folds, p, n))
+                tau2, counts = np.zeros((n_folds, p)), np.zeros((n_folds, p))
             for f in np.unique(fold):
                 rows = fold == f
+                w = np.ones((int(rows.sum()), p)) if weight is None else weight[rows]
                 for j in range(p):
                     a = np.ascontiguousarray(design[rows, j, :])
-                    gram[f, j] += a.T @ a
-                    rhs[f, j] += a.T @ tau[rows, j]
-                tau2[f] += np.sum(tau[rows] ** 2, axis=0)
-                samples[f] += int(rows.sum())
+                    wa = a if weight is None else a * w[:, j, None]
+                    gram[f, j] += wa.T @ a
+                    rhs[f, j] += wa.T @ tau[rows, j]
+                tau2[f] += np.sum(w * tau[rows] ** 2, axis=0)
+                counts[f] += w.sum(axis=0)
         if gram is None:
             raise DataError("no samples to fit")
-        return cls(gram, rhs, tau2, samples)
+        return cls(gram, rhs, tau2, counts)
 
     @property
     def n_folds(self) -> int:
-        return len(self.samples)
+        return len(self.counts)
 
     def system(self, weights: np.ndarray, folds=None) -> "NormalSystem":
         """The folds' (default all) normal equations per equation, each joint's equations times weights (p,)."""
         folds = np.arange(self.n_folds) if folds is None else np.asarray(folds)
         w2 = np.asarray(weights, dtype=float) ** 2
-        rows = max(float(self.samples[folds].sum() * np.count_nonzero(w2)), 1.0)
+        rows = max(float(np.sum(self.counts[folds][:, w2 > 0])), 1.0)
         return NormalSystem(np.einsum("fpij,p->ij", self.gram[folds], w2) / rows,
                             np.einsum("fpi,p->i", self.rhs[folds], w2) / rows,
                             float(np.einsum("fp,p->", self.tau2[folds], w2) / rows), rows)
 
-    def rms_error(self, theta: np.ndarray, folds=None) -> np.ndarray:
-        """(p,) RMS torque error of theta on the folds (default all)."""
+    def sse(self, theta: np.ndarray, folds=None) -> np.ndarray:
+        """(p,) weighted sum of squared torque errors of theta on the folds (default all)."""
         folds = np.arange(self.n_folds) if folds is None else np.asarray(folds)
         sse = (np.einsum("i,fpij,j->p", theta, self.gram[folds], theta) - 2 * np.einsum("fpi,i->p", self.rhs[folds], theta)
                + self.tau2[folds].sum(axis=0))
-        return np.sqrt(np.maximum(sse, 0.0) / max(int(self.samples[folds].sum()), 1))
+        return np.maximum(sse, 0.0)
+
+    def rms_error(self, theta: np.ndarray, folds=None) -> np.ndarray:
+        """(p,) (weighted) RMS torque error of theta on the folds (default all)."""
+        folds = np.arange(self.n_folds) if folds is None else np.asarray(folds)
+        return np.sqrt(self.sse(theta, folds) / np.maximum(self.counts[folds].sum(axis=0), 1e-300))
 
     def rms_torque(self) -> np.ndarray:
-        return np.sqrt(self.tau2.sum(axis=0) / max(int(self.samples.sum()), 1))
+        return np.sqrt(self.tau2.sum(axis=0) / np.maximum(self.counts.sum(axis=0), 1e-300))
 
 
 @dataclass(frozen=True, eq=False)
@@ -298,12 +306,11 @@ def held_out_errors(grams: FoldGrams, fit, measured: np.ndarray, held=None, per_
     sse = np.zeros(len(scale))
     for i, f in enumerate(held):
         theta = fit(np.delete(held, i))
-        rms = grams.rms_error(theta, [f])
-        errors[i] = np.mean((rms / scale)[measured])
-        sse += rms**2 * grams.samples[f]
+        errors[i] = np.mean((grams.rms_error(theta, [f]) / scale)[measured])
+        sse += grams.sse(theta, [f])
     if not per_joint:
         return errors
-    pooled = np.sqrt(sse / max(int(grams.samples[held].sum()), 1)) / scale
+    pooled = np.sqrt(sse / np.maximum(grams.counts[held].sum(axis=0), 1e-300)) / scale
     return errors, np.where(measured, pooled, np.nan)
 
 

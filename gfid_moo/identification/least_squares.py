@@ -140,9 +140,12 @@ def fit_constants(
     if weights.shape != (data.n_joints,) or not (np.isfinite(weights).all() and (weights >= 0).all()
                                                  and (weights > 0).any()):
         raise ValueError(f"joint_weights must be {data.n_joints} numbers >= 0, not all 0, got {joint_weights!r}")
-    if joint_weights is not None:
-        blocks = blocks * weights[None, :, None]
-    solution = solve_blocks(blocks, data.tau * weights, scale_columns, rcond)
+    rows = np.broadcast_to(weights, data.tau.shape)
+    if data.weight is not None:  # each equation's weight (robust weights): rows times its square root
+        rows = rows * np.sqrt(data.weight)
+    if joint_weights is not None or data.weight is not None:
+        blocks = blocks * rows[:, :, None]
+    solution = solve_blocks(blocks, data.tau * rows, scale_columns, rcond)
     if solution.rank < len(constant) and not min_norm:
         null = np.abs(solution.right_vectors[solution.rank:]).max(axis=0)
         involved = [structure.names[constant[i]] for i in np.flatnonzero(null > 1e-6)]
@@ -158,8 +161,8 @@ def fit_constants(
         structure=structure, x_=solution.x, std_=solution.std, cond_=condition_number(solution.singular_values),
         cond_unscaled_=condition_number(s_unscaled), singular_values_=solution.singular_values,
         column_scale_=solution.scale, rank_=solution.rank, n_samples_=data.n_samples,
-        residual_rms_=np.where(weights > 0, np.sqrt(np.mean((solution.residual / np.where(weights > 0, weights, 1.0))
-                                                            ** 2, axis=0)), np.nan),
+        residual_rms_=np.where(weights > 0, np.sqrt(np.mean((solution.residual / np.where(rows > 0, rows, 1.0))
+                                                            ** 2 * (rows > 0), axis=0)), np.nan),
     )
 
 

@@ -24,6 +24,7 @@ from gfid_moo.identification.backbone import (
 )
 from gfid_moo.identification.least_squares import ConstantModel, fit_constants
 from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL, ReductionResult, reduce_training_set
+from gfid_moo.identification.robust import ROBUST_LOSSES, with_robust_weights
 from gfid_moo.problems.member_fit import MemberFit
 from gfid_moo.problems.greybox_fuzzy import (
     CONSEQUENT_MODES, ENCODINGS, ERROR_ESTIMATES, ERROR_MEASURES, JOINT_WEIGHTS, MUTATIONS, GreyBoxFuzzyProblem,
@@ -82,6 +83,9 @@ class ProblemDefinition:
     columns: dict | None = setting("data.columns", LOG_DEFAULTS["columns"], dict,
                                    doc="the files' column names, e.g. { t = \"Time\", q = \"Position{i}\", "
                                        "dq = \"Velocity{i}\", tau = \"Torque{i}\" } ({i}: the joint number)")
+    trim_edges: bool = setting("data.trim_edges", LOG_DEFAULTS["trim_edges"], bool,
+                               doc="leave out the samples at each segment's ends that the low-pass or the derivative "
+                                   "cannot estimate (counted in the notes)")
     time_scale: float = setting("data.time_scale", LOG_DEFAULTS["time_scale"], float,
                                 doc="seconds per unit of the files' t (e.g. 0.001 for a t in ms)")
     validation_fraction: float = setting("validation.fraction", 0.2, float,
@@ -136,6 +140,9 @@ class ProblemDefinition:
                                 "friction, physically consistent, regularised toward the URDF (strength by "
                                 "cross-validation), the search fitting the other unknowns to what it leaves; "
                                 "least_squares = the base parameters by least squares in every fit")
+    robust: str = setting("identification.robust", "tukey", str, ROBUST_LOSSES,
+                          doc="tukey: every fit weighs each equation by Tukey's biweight of its residual against the "
+                              "residual's running median (a glitch, spike or transient gets 0); off: all alike")
     torque_floor: float = setting("data.torque_floor", DEFAULT_TORQUE_FLOOR, float,
                                   doc="on a backbone, a torque column whose standard deviation over the data is "
                                       "below this share of the URDF model's there holds no measurement")
@@ -282,6 +289,8 @@ class ProblemDefinition:
         if self.fit_set != "reduced":  # the fit set's size is known before the reduction
             self._column_limit(structure, min(len(split.training), self._wanted(structure)), data.n_joints)
         data = mark_unmeasured(structure, data, self.torque_floor)
+        if self.robust != "off":
+            data = with_robust_weights(structure, data)
         test = None if test is None else test.with_measured(data.measured)
         training, validation = data.subset(split.training), data.subset(split.validation)
         training_blocks = regressor_blocks(structure, training)

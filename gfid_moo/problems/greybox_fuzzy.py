@@ -192,12 +192,17 @@ class GreyBoxFuzzyProblem(Problem):
         tau = fitted.tau_loo if self.error_estimate == "loo" else fitted.tau
         return Torques(tau, fitted.used, fitted.n_columns, fitted.constants, fitted.consequents)
 
-    def error(self, tau: np.ndarray, measured: np.ndarray) -> np.ndarray:
-        """The error objective over the joints whose torque is measured."""
+    def error(self, tau: np.ndarray, measured: np.ndarray, weight: np.ndarray | None = None) -> np.ndarray:
+        """The error objective over the joints whose torque is measured, each equation weighted by `weight`
+        (K, p) (robust weights; None: all alike)."""
         joints = slice(None) if self.measured.all() else self.measured
+        tau, measured = tau[..., joints], measured[:, joints]
+        if weight is not None:  # weighted means: the scale sqrt(K) times sqrt(w) on both, the ratio unchanged
+            root = np.sqrt(weight[:, joints] * len(weight) / np.maximum(weight[:, joints].sum(axis=0), 1e-300))
+            tau, measured = tau * root, measured * root
         if self.error_measure == "paper":
-            return paper_error(tau[..., joints], measured[:, joints])
-        return relative_rms_percent(tau[..., joints], measured[:, joints]).sum(axis=-1)
+            return paper_error(tau, measured)
+        return relative_rms_percent(tau, measured).sum(axis=-1)
 
     def _evaluate(self, X, out, *args, **kwargs):
         chunks = [X[start:start + self.chunk_size] for start in range(0, len(X), self.chunk_size)]
@@ -214,7 +219,7 @@ class GreyBoxFuzzyProblem(Problem):
         decoded = self.decode(X)
         predicted = self.torques(decoded, self.workspace)
         mfs, rules = self._structure(decoded, predicted.used)
-        F = np.column_stack([self.error(predicted.tau, self.workspace.tau), mfs, rules])
+        F = np.column_stack([self.error(predicted.tau, self.workspace.tau, self.workspace.weight), mfs, rules])
         if predicted.n_columns is None:
             return F, None
         return F, ((predicted.n_columns - self.max_columns) / self.max_columns)[:, None]

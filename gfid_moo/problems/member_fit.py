@@ -69,7 +69,7 @@ class MemberFit:
             for start in range(0, self.data.n_samples, CHUNK_SAMPLES):
                 rows = slice(start, start + CHUNK_SAMPLES)
                 chunk = self.data.subset(rows)
-                yield design_of(chunk), chunk.tau, self.folds.labels[rows]
+                yield design_of(chunk), chunk.tau, self.folds.labels[rows], chunk.weight
 
         grams = FoldGrams.accumulate(chunks(), self.folds.n_groups)
         return _Member(decoded, info["owner"], info["index"], info["use"], grams)

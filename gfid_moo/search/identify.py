@@ -224,7 +224,7 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
         errors = member_errors(models, parts, predicted)
         score, chosen_on = F[:, 0].copy(), "training objective"
         if "validation" in predicted:
-            score = np.array([problem.error(tau, validation.tau) for tau in predicted["validation"]])
+            score = np.array([problem.error(tau, validation.tau, validation.weight) for tau in predicted["validation"]])
             chosen_on = "validation"
     if joint_range is None:
         joint_range = (problem.training.q.min(axis=0), problem.training.q.max(axis=0))
