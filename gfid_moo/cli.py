@@ -89,6 +89,9 @@ def cmd_simulate(args) -> int:
         rate = {"dt_s": 1.0 / args.log_rate_hz}
     start = time.perf_counter()
     if args.test_path:
+        if args.spikes or args.start_transient:
+            raise ValueError("--test-path is exact (noise-free, true torques): --spikes and --start-transient do not "
+                             "apply")
         if raw:
             raise ValueError("--test-path is exact (noise-free, analytic ddq, true torques): --raw, --jitter-ms and "
                              "--stale-fraction do not apply; simulate a raw test log with another --seed")
@@ -97,11 +100,15 @@ def cmd_simulate(args) -> int:
         noise = NoiseModel() if not args.no_noise else NoiseModel.none()
         data = simulate_log(robot, n_samples=args.samples, seed=args.seed, noise=noise,
                             jitter_s=args.jitter_ms / 1000, stale_fraction=args.stale_fraction,
-                            progress=Progress(f"simulate {robot.name}"), **rate)
+                            progress=Progress(f"simulate {robot.name}"), start_transient=args.start_transient, **rate)
     else:
         noise = NoiseModel() if not args.no_noise else NoiseModel.none()
         data = simulate_pid(robot, n_samples=args.samples, seed=args.seed, noise=noise,
-                            progress=Progress(f"simulate {robot.name}"), **rate)
+                            progress=Progress(f"simulate {robot.name}"), start_transient=args.start_transient, **rate)
+    if args.spikes:
+        from gfid_moo.data.faults import with_spikes
+
+        data = with_spikes(data, args.spikes, args.seed, args.spike_size)
     write_joint_data(data, args.out)
     seconds = time.perf_counter() - start
     kind = (f" (raw log: jitter {args.jitter_ms:g} ms, {data.meta['log']['stale_rows']} stale rows)" if raw else "")
@@ -559,6 +566,13 @@ def build_parser() -> argparse.ArgumentParser:
                                "(default 0)")
     simulate.add_argument("--stribeck-velocity", default=None,
                           help=f"v_s [rad/s | m/s] (default {DEFAULT_STRIBECK_VELOCITY:g})")
+    simulate.add_argument("--spikes", type=float, default=0.0, metavar="FRACTION",
+                          help="torque spikes at this share of the rows, drawn at random: every joint's torque there "
+                               "offset by +-SIZE times its RMS torque (default 0)")
+    simulate.add_argument("--spike-size", type=float, default=10.0, metavar="SIZE",
+                          help="a spike's size in the joint's RMS torque (default 10)")
+    simulate.add_argument("--start-transient", action="store_true",
+                          help="no warm-up: the log starts at rest at the path's start and the torque steps at t = 0")
     simulate.add_argument("--friction-eps", default=None,
                           help=f"eps of tanh(dq / eps) [rad/s | m/s] (default {DEFAULT_FRICTION_EPS:g})")
     simulate.set_defaults(run=cmd_simulate)

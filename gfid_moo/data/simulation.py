@@ -175,7 +175,7 @@ def _aba(robot: Robot):
 
 def _run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarray, h_s: float,
              ratio: int, n_warmup: int, progress, held=None,
-             feedforward=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+             feedforward=None, at_rest: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Closed loop at the control rate; returns true q, dq and the logged torque at every ratio-th step.
 
     ref_q, ref_dq (n_steps, p) are the desired path minus the measurement noise, so the
@@ -183,6 +183,7 @@ def _run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarra
     control period with the torque held (zero-order hold); the robot's nonlinear friction
     acts at both stages. `held` (n_steps, p), if given, receives the held torque u of every step;
     `feedforward` (n_steps, p) [N m | N], if given, is added to the PID's output of every step.
+    at_rest: the robot starts at the path's first position with zero velocity (else on the path).
     """
     model = robot.model
     data = model.createData()
@@ -205,7 +206,7 @@ def _run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarra
     state = np.zeros(3 * p)
     q, dq, q_sum = state[:p], state[p:2 * p], state[2 * p:]
     q[:] = ref_q[0]
-    dq[:] = ref_dq[0]
+    dq[:] = 0.0 if at_rest else ref_dq[0]
     aba, dot = _aba(robot), np.dot
 
     n_log = (n_steps - n_warmup) // ratio
@@ -264,9 +265,11 @@ class _Run(NamedTuple):
     dq_noise: np.ndarray
     tau_noise: np.ndarray
     stds: tuple
+    at_rest: bool = False  # a start transient: no warm-up, the robot at rest at the path's start
 
 
-def _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, bandwidth_rad_s, path) -> _Run:
+def _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, bandwidth_rad_s, path,
+            start_transient: bool = False) -> _Run:
     _check_robot(robot)
     n_samples = _check_samples(n_samples, 3)
     ratio = _control_ratio(dt_s, control_rate_hz)
@@ -283,7 +286,7 @@ def _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, band
         raise ValueError(f"path must be a FourierPath for {p} joints, got {path!r}")
     h_s = 1.0 / control_rate_hz
     n_steps = n_samples * ratio
-    n_warmup = int(np.ceil(WARMUP_S / dt_s)) * ratio
+    n_warmup = 0 if start_transient else int(np.ceil(WARMUP_S / dt_s)) * ratio
     t_ctrl = (np.arange(n_warmup + n_steps) - n_warmup) * h_s
     q_des, dq_des, _ = _desired(path, t_ctrl, n_warmup, n_steps, h_s)
 
@@ -297,7 +300,7 @@ def _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, band
     if robot.has_nonlinear_friction:
         _check_friction_step(robot, gains, bandwidth_rad_s, h_s)
     return _Run(path, gains, ratio, h_s, n_warmup, n_steps, q_des, dq_des, q_noise, dq_noise, tau_noise,
-                (q_std, dq_std, tau_std))
+                (q_std, dq_std, tau_std), start_transient)
 
 
 def _check_friction_step(robot: Robot, gains: PIDGains, bandwidth_rad_s: float, h_s: float) -> None:
@@ -337,7 +340,7 @@ def simulate_pid(
     robot: Robot, n_samples: int = 55_000, seed: int = 0, dt_s: float = 0.005,
     control_rate_hz: float = 1000.0, noise: NoiseModel = NoiseModel(), filter_window: int = DEFAULT_WINDOW,
     filter_order: int = DEFAULT_ORDER, progress=None, *, bandwidth_rad_s: float = DEFAULT_BANDWIDTH_RAD_S,
-    path: FourierPath | None = None,
+    path: FourierPath | None = None, start_transient: bool = False,
 ) -> JointData:
     """PID-controlled run along a random exciting path (section 4), logged every dt_s.
 
@@ -345,11 +348,13 @@ def simulate_pid(
     derived from `seed`; the noise has its own generator derived from `seed`. `progress`,
     if given, is called with the completed fraction in (0, 1]. Returns filtered q, dq, tau
     and ddq (Savitzky-Golay derivative of dq); meta records robot, seed, noise, filter,
-    controller and the RMS tracking error [rad | m].
+    controller and the RMS tracking error [rad | m]. start_transient: no warm-up, the run starts at rest
+    at the path's start (the torque steps at t = 0), as a log of a real start-up does.
     """
-    run = _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, bandwidth_rad_s, path)
+    run = _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, bandwidth_rad_s, path,
+                  start_transient)
     q_true, dq_true, tau = _run_pid(robot, run.gains, run.q_des - run.q_noise, run.dq_des - run.dq_noise, run.h_s,
-                                    run.ratio, run.n_warmup, progress)
+                                    run.ratio, run.n_warmup, progress, at_rest=run.at_rest)
     logged = slice(run.n_warmup, None, run.ratio)
     q_meas = q_true + run.q_noise[logged]
     dq_meas = dq_true + run.dq_noise[logged]
@@ -370,7 +375,7 @@ def simulate_log(
     robot: Robot, n_samples: int = 55_000, seed: int = 0, dt_s: float = 0.005,
     control_rate_hz: float = 1000.0, noise: NoiseModel = NoiseModel(), jitter_s: float = 0.0,
     stale_fraction: float = 0.0, progress=None, *, bandwidth_rad_s: float = DEFAULT_BANDWIDTH_RAD_S,
-    path: FourierPath | None = None,
+    path: FourierPath | None = None, start_transient: bool = False,
 ) -> RawLog:
     """The run of simulate_pid logged as a real logger writes it: noisy q, dq, tau, unfiltered, no ddq.
 
@@ -386,17 +391,20 @@ def simulate_log(
         raise ValueError(f"jitter_s must be in [0, dt_s = {dt_s}) s so that t increases, got {jitter_s!r}")
     if not (np.isfinite(stale_fraction) and 0 <= stale_fraction < 1):
         raise ValueError(f"stale_fraction must be in [0, 1), got {stale_fraction!r}")
-    run = _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, bandwidth_rad_s, path)
+    run = _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, bandwidth_rad_s, path,
+                  start_transient)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), LOG_STREAM]))
     offsets = (rng.random(n_samples) - 0.5) * jitter_s
     ref_q, ref_dq = run.q_des - run.q_noise, run.dq_des - run.dq_noise
     if jitter_s == 0:
-        q_true, dq_true, tau = _run_pid(robot, run.gains, ref_q, ref_dq, run.h_s, run.ratio, run.n_warmup, progress)
+        q_true, dq_true, tau = _run_pid(robot, run.gains, ref_q, ref_dq, run.h_s, run.ratio, run.n_warmup, progress,
+                                        at_rest=run.at_rest)
         step = np.arange(n_samples) * run.ratio + run.n_warmup
         t_s = np.arange(n_samples) * dt_s
     else:
         held = np.empty_like(ref_q)
-        q_all, dq_all, _ = _run_pid(robot, run.gains, ref_q, ref_dq, run.h_s, 1, 0, progress, held=held)
+        q_all, dq_all, _ = _run_pid(robot, run.gains, ref_q, ref_dq, run.h_s, 1, 0, progress, held=held,
+                                    at_rest=run.at_rest)
         t_s = np.arange(n_samples) * dt_s + offsets
         q_true, dq_true, tau, step = _sample_between_steps(robot, q_all, dq_all, held, t_s, run.h_s, run.n_warmup)
     q_meas = q_true + run.q_noise[step]

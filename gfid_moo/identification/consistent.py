@@ -117,9 +117,15 @@ class _Objective:
 
     def regulariser_hessian(self, theta: np.ndarray) -> np.ndarray:
         """The Hessian of the prior's terms alone (no data term, no barrier): for the diagnostics."""
-        hess = self(theta)[2] - self.gram
-        x = theta[self.positive]
-        hess[self.positive, self.positive] -= BARRIER / x**2
+        nb, ni = self.prior.n_bodies, self.n_inertial
+        hess = np.zeros((len(theta), len(theta)))
+        j = np.einsum("bk,kij->bij", theta[:ni].reshape(nb, N_INERTIAL), PSEUDO_BASIS)
+        j_inv_a = np.einsum("bij,kjl->bkil", np.linalg.inv(j), PSEUDO_BASIS)
+        for b in range(nb):
+            rows = slice(N_INERTIAL * b, N_INERTIAL * (b + 1))
+            hess[rows, rows] = self.gamma * np.einsum("kij,lji->kl", j_inv_a[b], j_inv_a[b])
+        other = np.arange(ni, len(theta))
+        hess[other, other] = self.curvature
         return hess
 
     def __call__(self, theta: np.ndarray, derivatives: bool = True):

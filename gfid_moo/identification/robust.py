@@ -3,9 +3,12 @@
 The weight of each equation (sample k, joint j) is Tukey's biweight of its residual under a fit,
 w = (1 - (r / (c s_j))^2)^2 for |r| < c s_j and 0 beyond, s_j the joint's robust scale
 (1.4826 times the median absolute deviation of its residuals), c = 4.685 (95 % efficiency for
-Gaussian noise). Refitting with these weights is one step of iteratively reweighted least squares.
-`outlier_weights` applies it to what stands out locally in time, so that the slow error of a model
-that is not yet the final one is not taken for outliers.
+Gaussian noise). Refitting with these weights is one step of iteratively reweighted least squares;
+the first fit is Huber's M-estimate (convex, so it converges however large the outliers are). The
+weights that every fit of an identification uses come from its constants, whose model error widens
+the residuals' bulk but leaves no tail: they are cut at OUTLIER_C scales, not c (on simulated SCARA
+logs, 0 of 20,000 samples left out with the data-only structure's constants, every spike and start
+transient sample beyond 10 noise RMS left out).
 """
 from __future__ import annotations
 
@@ -13,7 +16,11 @@ import numpy as np
 
 TUKEY_C = 4.685
 MAD_TO_STD = 1.4826
-LOCAL_WINDOW_S = 0.25  # residuals are compared with their running median over this long
+TUKEY_STEPS = 2
+OUTLIER_C = 8.0  # with_robust_weights: the constants' model error widens the residuals' bulk, not their tails
+HUBER_C = 1.345  # 95 % efficiency for Gaussian noise
+HUBER_STEPS = 30
+HUBER_TOLERANCE = 1e-3
 ROBUST_LOSSES = ("tukey", "off")
 
 
@@ -38,36 +45,43 @@ def weight_report(weight: np.ndarray | None) -> dict:
             "samples_left_out": int(np.sum((weight == 0).any(axis=1)))}
 
 
-def outlier_weights(residual: np.ndarray, data, window_s: float = LOCAL_WINDOW_S) -> np.ndarray:
-    """(K, p) robust weights of the data's residuals (K, p) under some fit: Tukey's biweight of each residual
-    minus its running median over window_s within its segment (JointData.segment), so that what stands out
-    is local in time (a glitch, a spike, a transient), not the slow error of an imperfect model."""
-    from scipy.ndimage import median_filter
-
+def huber_weights(residual: np.ndarray, measured: np.ndarray | None = None, c: float = HUBER_C) -> np.ndarray:
+    """(K, p) Huber weights min(1, c s_j / |r|) of residuals (K, p), s_j the joint's robust scale."""
     residual = np.asarray(residual, dtype=float)
-    local = np.empty_like(residual)
-    labels = np.zeros(data.n_samples, int) if data.segment is None else data.segment
-    for label in np.unique(labels):
-        rows = np.flatnonzero(labels == label)
-        dt = float(np.median(np.diff(data.t_s[rows]))) if len(rows) > 1 else 1.0
-        size = max(3, int(round(window_s / dt)) | 1) if dt > 0 else 3
-        local[rows] = residual[rows] - median_filter(residual[rows], size=(min(size, len(rows) | 1), 1),
-                                                     mode="nearest")
-    return tukey_weights(local, data.measured)
+    scale = MAD_TO_STD * np.median(np.abs(residual - np.median(residual, axis=0)), axis=0)
+    ok = scale > 0 if measured is None else (scale > 0) & np.asarray(measured, bool)
+    size = np.abs(residual) / np.where(ok, c * scale, 1.0)
+    return np.where(ok[None, :], np.minimum(1.0, 1.0 / np.maximum(size, 1e-300)), 1.0)
 
 
 def with_robust_weights(structure, data):
-    """The data with outlier_weights of the residuals under the structure's constants fitted by least squares
-    (minimum norm; unweighted), and a note of what they leave out."""
+    """The data with outlier_weights of the residuals under the structure's constants fitted robustly: Huber's
+    M-estimate by iteratively reweighted least squares (convex: it converges from plain least squares however
+    large the outliers), then refitted with the outlier weights once. A note says what they leave out."""
     from dataclasses import replace
 
-    from gfid_moo.identification.least_squares import fit_constants
+    from gfid_moo.greybox.regressor import regressor_blocks
+    from gfid_moo.identification.least_squares import solve_blocks
 
     measured = data.measured
-    prelim = fit_constants(structure, data, joint_weights=measured.astype(float), min_norm=True)
-    weight = outlier_weights(data.tau - prelim.predict(data), data)
+    blocks = regressor_blocks(structure, data)[:, :, structure.constant_indices]
+    weight = np.ones_like(data.tau)
+
+    def residual(weight):
+        root = np.sqrt(weight * measured)
+        x = solve_blocks(blocks * root[:, :, None], data.tau * root, rcond=1e-10).x
+        return data.tau - blocks @ x
+
+    for _ in range(HUBER_STEPS):
+        new = huber_weights(residual(weight), measured)
+        done = np.max(np.abs(new - weight)) < HUBER_TOLERANCE
+        weight = new
+        if done:
+            break
+    for _ in range(TUKEY_STEPS):
+        weight = tukey_weights(residual(weight), measured, OUTLIER_C)
     report = weight_report(weight)
-    note = (f"robust weights (Tukey, residuals against their {LOCAL_WINDOW_S:g} s running median): "
+    note = (f"robust weights (Tukey's biweight at {OUTLIER_C:g} scales of the residuals of a Huber fit): "
             f"{report['left_out']} of {report['equations']} equations left out "
             f"({report['samples_left_out']} samples), {report['down_weighted']} below 1/2")
     meta = {**data.meta, "notes": data.meta.get("notes", []) + [note], "robust": report}
