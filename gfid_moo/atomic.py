@@ -1,8 +1,9 @@
 """Atomic file writes: a reader sees the old file or the whole new one, never half of it.
 
 Also the checks of output paths that commands run before their work (so a bad --out fails at once,
-not after the work), and SIGTERM as an exception, so that the temporary file goes on SIGTERM as on
-Ctrl-C.
+not after the work: a dangling symlink, an input file by any name), and SIGTERM as an exception, so
+that the temporary file goes on SIGTERM as on Ctrl-C. A symlink to a file is written through: its
+target is replaced, the link stays.
 """
 from __future__ import annotations
 
@@ -33,33 +34,71 @@ def _existing_ancestor(path: Path) -> Path:
     return parent
 
 
-def _check_writable_parent(path: Path, what: str) -> None:
+def _check_writable_parent(path: Path, what: str, shown=None) -> None:
     ancestor = _existing_ancestor(path)
     if not ancestor.is_dir():
-        raise OutputPathError(f"{path}: cannot write the {what}: {ancestor} is not a directory")
+        raise OutputPathError(f"{shown or path}: cannot write the {what}: {ancestor} is not a directory")
     if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise OutputPathError(f"{path}: cannot write the {what}: directory {ancestor} is not writable")
+        raise OutputPathError(f"{shown or path}: cannot write the {what}: directory {ancestor} is not writable")
 
 
-def check_output_file(path) -> Path:
-    """Raise OutputPathError (naming `path`) unless a file can be written there; call before the work."""
+def _check_not_dangling(path: Path) -> None:
+    """Refuses `path` if it or a folder above it is a symlink to nothing (mkdir and replace trip on it)."""
+    for part in (path, *path.parents):
+        if part.is_symlink() and not part.exists():
+            which = "is" if part == path else f"{part} is"
+            raise OutputPathError(f"{path}: {which} a dangling symlink (to {os.readlink(part)}); "
+                                  "remove it or give another path")
+
+
+def _check_not_input(path: Path, inputs) -> None:
+    """Refuses an output that is one of the input files by any name (relative path, symlink, hard link)."""
+    for source in inputs:
+        if source is None or not os.path.isfile(source):
+            continue
+        same = os.path.realpath(path) == os.path.realpath(source)
+        if same or (os.path.exists(path) and os.path.samefile(path, source)):
+            raise OutputPathError(f"{path}: is the input file {source}; writing it would destroy the "
+                                  "input: give another output path")
+
+
+def check_output_file(path, inputs=()) -> Path:
+    """Raise OutputPathError (naming `path`) unless a file can be written there without overwriting one of
+    the files `inputs` (paths or None); call before the work."""
     path = Path(path)
+    _check_not_dangling(path)
     if path.is_dir():
         raise OutputPathError(f"{path}: is a directory; give a file name")
-    _check_writable_parent(path, "file")
+    if path.is_symlink():  # written through: the target's folder must take it
+        target = Path(os.path.realpath(path))
+        _check_writable_parent(target, "file", f"{path} (a symlink to {target})")
+    else:
+        _check_writable_parent(path, "file")
+    _check_not_input(path, inputs)
     return path
 
 
-def check_output_dir(path) -> Path:
-    """Raise OutputPathError (naming `path`) unless `path` is or can become a writable directory."""
+def check_output_dir(path, inputs=(), files=()) -> Path:
+    """Raise OutputPathError (naming `path`) unless `path` is or can become a writable directory in which
+    the command's `files` (names, e.g. "model.json", "checkpoint/state.pkl") can be written without
+    overwriting one of the files `inputs` (paths or None)."""
     path = Path(path)
+    _check_not_dangling(path)
     if path.exists():
         if not path.is_dir():
             raise OutputPathError(f"{path}: exists and is not a directory")
         if not os.access(path, os.W_OK | os.X_OK):
             raise OutputPathError(f"{path}: directory is not writable")
-        return path
-    _check_writable_parent(path, "directory")
+    else:
+        _check_writable_parent(path, "directory")
+    for name in files:
+        check_output_file(path / name, inputs)
+    for folder in {Path(name).parts[0] for name in files if len(Path(name).parts) > 1}:  # the command's own
+        inside = [s for s in inputs if s is not None and os.path.isfile(s)
+                  and Path(os.path.realpath(s)).is_relative_to(os.path.realpath(path / folder))]
+        if inside:
+            raise OutputPathError(f"{path / folder}: holds the input file {inside[0]}, and the command writes "
+                                  "(and removes) this folder: give another output path")
     return path
 
 
@@ -89,7 +128,7 @@ def atomic_path(path):
 
     The file gets the mode of any newly created file (0666 minus the umask), not mkstemp's 0600.
     """
-    path = Path(path)
+    path = Path(os.path.realpath(path)) if os.path.islink(path) else Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with _sigterm_raises():
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")

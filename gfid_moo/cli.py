@@ -79,7 +79,7 @@ def cmd_simulate(args) -> int:
     from gfid_moo.data.files import check_data_suffix
     from gfid_moo.robots import load_robot
 
-    check_data_suffix(check_output_file(args.out))
+    check_data_suffix(check_output_file(args.out, inputs=[args.robot]))
     robot = _with_friction(load_robot(args.robot), args)
     raw = args.raw or args.jitter_ms != 0 or args.stale_fraction != 0
     rate = {}
@@ -182,8 +182,11 @@ def cmd_lsq(args) -> int:
     from gfid_moo.greybox.model_file import constant_model, save_model
     from gfid_moo.identification.least_squares import fit_constants
 
+    _check_urdf_applies(args.structure, args.urdf)
     if args.out:
-        check_output_file(args.out)
+        check_output_file(args.out, inputs=[*args.data, args.structure, args.urdf])
+        if Path(args.out).suffix.lower() != ".json":
+            raise ValueError(f"{args.out}: --out writes the constant model as JSON: give a name ending in .json")
     data, _ = read_data_arguments(args)
     structure = _structure_for(args, data.n_joints)
     model = fit_constants(structure, data)
@@ -209,6 +212,15 @@ def cmd_lsq(args) -> int:
     return 0
 
 
+def _check_urdf_applies(structure: str | None, urdf: str | None) -> None:
+    """--urdf names the backbone of structure rigid_body; refused for a structure without one."""
+    from gfid_moo.greybox.structure import RIGID_BODY
+
+    if urdf is not None and (structure or DEFAULT_STRUCTURE) != RIGID_BODY:
+        raise ValueError(f"--urdf applies to structure {RIGID_BODY!r} only: structure "
+                         f"{structure or DEFAULT_STRUCTURE!r} has no rigid-body backbone")
+
+
 def cmd_baseline(args) -> int:
     """The classical fit: base parameters of the URDF's rigid-body regressor and friction, by least squares."""
     from gfid_moo.atomic import check_output_dir, write_text_atomic
@@ -217,7 +229,8 @@ def cmd_baseline(args) -> int:
     from gfid_moo.greybox.structure import load_structure
     from gfid_moo.identification.least_squares import fit_constants, fit_constants_weighted, relative_rms_error
 
-    out = check_output_dir(args.out) if args.out else None
+    out = check_output_dir(args.out, inputs=[*args.data, args.test, args.urdf],
+                           files=("model.json", "baseline.json")) if args.out else None
     data, test = read_data_arguments(args)
     if args.test is not None:
         if test is not None:
@@ -258,8 +271,9 @@ def cmd_reduce(args) -> int:
     from gfid_moo.greybox.regressor import check_enough_rows
     from gfid_moo.identification.reduction import reduce_training_set, warm_up
 
+    _check_urdf_applies(args.structure, args.urdf)
     if args.out:
-        check_data_suffix(check_output_file(args.out))
+        check_data_suffix(check_output_file(args.out, inputs=[*args.data, args.structure, args.urdf]))
     data, _ = read_data_arguments(args)
     structure = _structure_for(args, data.n_joints)
     check_enough_rows(structure, data)
@@ -301,7 +315,10 @@ def cmd_identify(args) -> int:
     if args.urdf is not None:
         definition = dataclasses.replace(definition, structure_robot=args.urdf)
     definition = _with_data_arguments(definition, args)
-    out = check_output_dir(args.out)
+    _check_urdf_applies(definition.structure, args.urdf)
+    out = check_output_dir(args.out, inputs=[args.problem, args.test, *_definition_files(definition)],
+                           files=("pareto.csv", "model.json", "summary.json", "checkpoint/settings.json",
+                                  "checkpoint/state.pkl", "checkpoint/front.csv"))
     for option, value, minimum in (("--evals", args.evals, 1), ("--pop-size", args.pop_size, 2)):
         if value < minimum:
             raise ValueError(f"{option} must be >= {minimum}, got {value}")
@@ -344,6 +361,8 @@ def cmd_identify(args) -> int:
         "constants_only": {f"{part}_rel_rms_percent": [float(constants_only[c]) for c in constants_only.index
                                                        if c.startswith(f"{part}_")] for part in errors},
     }
+    if definition.data_file is None and definition.data_files is None:  # simulated: a model of this robot
+        summary["robot"] = definition.robot
     save_model(result.model, out / "model.json", meta=dict(summary))
     summary["seconds"] = {"search": round(result.seconds, 2), "total": round(time.perf_counter() - start, 2)}
     summary["peak_memory_mib"] = round(peak_memory_mib(), 1)
@@ -369,20 +388,32 @@ def _with_data_arguments(definition, args):
     return definition
 
 
+def _definition_files(definition) -> list:
+    """The files a problem definition reads (data, test, structure file, the backbone's URDF), or names."""
+    return [definition.data_file, definition.test_file, *(definition.data_files or ()), definition.structure_path,
+            definition.structure_robot]
+
+
 def _identify_checkpoint(args, definition, out: Path):
     """The checkpoint OUT/checkpoint of this run: the settings a resumed run must share (the problem
-    file, every data file by content, algorithm, seed, budget, population size, library versions).
+    file, every data file, the structure file and the backbone's URDF by content, the backbone's robot,
+    algorithm, seed, budget, population size, library versions).
     One of other settings is refused (CheckpointError), or removed with --restart."""
     import pymoo
 
     import gfid_moo
+    from gfid_moo.greybox.structure import RIGID_BODY
+    from gfid_moo.robots import robot_identity
     from gfid_moo.search.checkpoint import Checkpoint, file_digest
 
     files = {"problem": args.problem, "data": args.data[0] if args.data else None, "test": args.test,
              "problem data.file": definition.data_file, "problem data.test_file": definition.test_file}
     files.update({f"data.files {i}": path for i, path in enumerate(definition.data_files or (), 1)
                   if path not in files.values()})
+    files["structure file"] = definition.structure_path
     settings = {f"{name} sha256": file_digest(path) for name, path in files.items() if path and Path(path).is_file()}
+    if definition.structure == RIGID_BODY:  # --urdf or the problem file's: built robots by name, URDFs by content
+        settings["structure.robot"] = list(robot_identity(definition.structure_robot) or [definition.structure_robot])
     if definition.log_options().changed():
         settings["data preparation"] = repr(definition.log_options())
     settings.update(algorithm=args.algorithm, seed=args.seed, n_evals=args.evals, pop_size=args.pop_size,
@@ -403,20 +434,22 @@ def cmd_predict(args) -> int:
     from gfid_moo.greybox.model_file import load_model
 
     from gfid_moo.atomic import check_output_file
-    from gfid_moo.data.files import check_data_suffix
+    from gfid_moo.data.files import MAX_ABS, check_data_suffix
     from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
 
-    check_data_suffix(check_output_file(args.out))
+    check_data_suffix(check_output_file(args.out, inputs=[args.model, args.data]))
     model = load_model(args.model)
     data = read_joint_data(args.data, n_joints=model.layout.structure.n_joints, require_torque=False)
     try:
-        tau = model.predict(data)
+        with np.errstate(over="ignore", invalid="ignore"):  # refused below
+            tau = model.predict(data)
     except (ValueError, IndexError, TypeError) as err:  # a model file whose parts do not fit together
         raise DataError(f"{args.model}: cannot predict with this model on {args.data}: {err}") from err
-    bad = ~np.isfinite(tau)
+    bad = ~(np.abs(tau) <= MAX_ABS)  # beyond it, the error's squares overflow
     if bad.any():
         row, joint = np.argwhere(bad)[0]
-        raise DataError(f"{args.data}: row {row}: the model {args.model} predicts a non-finite tau{joint + 1}")
+        raise DataError(f"{args.data}: row {row}: the model {args.model} predicts a non-finite tau{joint + 1} "
+                        f"or one beyond {MAX_ABS:.0e} ({tau[row, joint]:.6g})")
     frame = pd.DataFrame({"t": data.t_s, **{f"tau{j + 1}": tau[:, j] for j in range(tau.shape[1])}})
     write_table(frame, args.out)
     line = f"{args.out}: predicted torques for {data.n_samples} samples"
@@ -431,19 +464,23 @@ def cmd_predict(args) -> int:
 def cmd_control(args) -> int:
     """Track a path the model was not trained on: the PID alone, with the model's feedforward, with the true model's."""
     from gfid_moo.atomic import check_output_dir, write_text_atomic
-    from gfid_moo.control import CONTROL_RATE_HZ, TrackingTask, check_model, compare_controllers, tracking_path
+    from gfid_moo.control import (CONTROL_RATE_HZ, TrackingTask, check_model, check_model_robot, compare_controllers,
+                                  tracking_path)
     from gfid_moo.control.report import summary, tracking_figure, tracking_table
     from gfid_moo.data.files import write_table
     from gfid_moo.data.simulation import NoiseModel
-    from gfid_moo.greybox.model_file import load_model
+    from gfid_moo.greybox.model_file import load_model, recorded_robot
     from gfid_moo.robots import load_robot
 
-    out = check_output_dir(args.out)
+    out = check_output_dir(args.out, inputs=[args.model, args.constants, args.robot],
+                           files=("tracking.csv", "tracking.json", "tracking.png"))
     robot = load_robot(args.robot)
     files = {"model": args.model, **({"constants": args.constants} if args.constants else {})}
     models = {name: load_model(path) for name, path in files.items()}
     for name, model in models.items():
-        check_model(model, robot, f"{files[name]} (--{name})" if name == "constants" else files[name])
+        label = f"{files[name]} (--{name})" if name == "constants" else files[name]
+        check_model(model, robot, label)
+        check_model_robot(recorded_robot(files[name]), args.robot, label)
     noise = NoiseModel.none() if args.no_noise else NoiseModel()
     task = TrackingTask(robot, tracking_path(robot, args.path, args.duration, args.seed), args.duration,
                         noise=noise, seed=args.seed)

@@ -15,6 +15,14 @@ def random_joint_data(n_samples: int, n_joints: int, seed: int = 0, dt_s: float 
     return JointData(t, q, dq, 10 * ddq, np.zeros((n_samples, n_joints)), source="random")
 
 
+@pytest.fixture(autouse=True, scope="session")
+def checkpoint_key_folder(tmp_path_factory):
+    """The key that signs checkpoints in a temporary folder, never the user's cache."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("GFID_MOO_KEY_DIR", str(tmp_path_factory.mktemp("checkpoint_key")))
+        yield
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)

@@ -193,7 +193,7 @@ def test_a_mutated_model_file_is_used_or_refused_in_one_line(capsys, tmp_path, m
 
 @pytest.mark.parametrize("where, value, key", [
     (("fls_candidates",), "", "fls_candidates"),  # found by the fuzz test: a reshape error naming no file
-    (("structure", "unknowns", 0), 0, "invalid model"),  # found by the fuzz test: AttributeError traceback
+    (("structure", "unknowns", 0), 0, "structure.unknowns"),  # found by the fuzz test: AttributeError traceback
     (("inputs", "mfs_per_input"), [10**6], "inputs.mfs_per_input"),
     (("inputs", "joints"), ["q9"], "inputs.joints"),
     (("inputs", "q_upper"), [-100.0, -100.0], "inputs.q_upper"),

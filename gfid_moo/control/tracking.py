@@ -16,17 +16,22 @@ from typing import Callable
 
 import numpy as np
 
+from gfid_moo.data.budget import check_memory
 from gfid_moo.data.excitation import FourierPath, excitation_path
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.data.simulation import (DEFAULT_BANDWIDTH_RAD_S, NOISE_STREAM, TEST_STREAM, WARMUP_S, NoiseModel,
                                       PIDGains, _check_friction_step, _desired, _run_pid, pid_gains)
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel
+from gfid_moo.robots import robot_identity
 from gfid_moo.robots.robot import Robot
 
 CONTROL_RATE_HZ = 1000.0
 PATH_KINDS = ("test", "fourier")
 FOURIER_STREAM = 4  # SeedSequence key of --path fourier, beside the simulation's streams 0-3
 MIN_STEPS = 10
+# float64 values held at once per control step, FLOATS_PER_STEP + FLOATS_PER_STEP_JOINT p: the path, references,
+# noise, the loop, every controller's record and the figure (tracemalloc: 45 with 2 joints, 69 with 6), doubled
+FLOATS_PER_STEP, FLOATS_PER_STEP_JOINT = 48, 16
 Feedforward = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]  # (q, dq, ddq) (K, p) -> tau (K, p)
 
 
@@ -34,8 +39,9 @@ class ControlError(ValueError):
     """A control experiment that cannot run as asked (e.g. a model of another joint count)."""
 
 
-def tracking_path(robot: Robot, kind: str, duration_s: float, seed: int) -> FourierPath:
-    """The path to track, one period of duration_s.
+def tracking_path(robot: Robot, kind: str, duration_s: float, seed: int,
+                  control_rate_hz: float = CONTROL_RATE_HZ) -> FourierPath:
+    """The path to track at control_rate_hz, one period of duration_s.
 
     "test": random_test_path's path (its stream of `seed`; never a training path);
     "fourier": a fresh excitation path from a stream no data command uses.
@@ -43,6 +49,7 @@ def tracking_path(robot: Robot, kind: str, duration_s: float, seed: int) -> Four
     if kind not in PATH_KINDS:
         raise ControlError(f"path must be one of {PATH_KINDS}, got {kind!r}")
     _check_duration(duration_s)
+    _check_memory(duration_s, control_rate_hz, robot.n_joints)
     stream = TEST_STREAM if kind == "test" else FOURIER_STREAM
     return excitation_path(robot, duration_s, np.random.default_rng(np.random.SeedSequence([int(seed), stream])))
 
@@ -51,6 +58,13 @@ def _check_duration(duration_s) -> float:
     if not (isinstance(duration_s, (int, float)) and np.isfinite(duration_s) and duration_s > 0):
         raise ControlError(f"duration must be a positive number of seconds, got {duration_s!r}")
     return float(duration_s)
+
+
+def _check_memory(duration_s: float, control_rate_hz: float, n_joints: int) -> None:
+    n_steps = duration_s * control_rate_hz
+    check_memory(8 * n_steps * (FLOATS_PER_STEP + FLOATS_PER_STEP_JOINT * n_joints),
+                 f"duration = {duration_s:g} s ({n_steps:.3g} control steps at {control_rate_hz:g} Hz, {n_joints} "
+                 "joints)", ControlError)
 
 
 def true_feedforward(robot: Robot) -> Feedforward:
@@ -66,6 +80,18 @@ def check_model(model: FuzzyGreyBoxModel, robot: Robot, label: str = "model") ->
     if p_model != p_robot:
         raise ControlError(f"{label} is a model of {p_model} joints but robot {robot.name!r} has {p_robot}: "
                            "a model controls only the robot it was identified on")
+
+
+def check_model_robot(recorded: tuple[str, str] | None, robot: str, label: str = "model") -> None:
+    """Refuses a model whose file records (`recorded`: its key, a robot name or URDF path) another robot than
+    `robot`, where the two compare: robots built in code by name, URDF robots by the file's contents."""
+    if recorded is None:
+        return
+    key, spec = recorded
+    found, wanted = robot_identity(spec), robot_identity(robot)
+    if wanted is not None and found is not None and found[0] == wanted[0] and found != wanted:
+        raise ControlError(f"{label} is a model of robot {spec!r} ({key}), not of {robot!r}: a model "
+                           "controls only the robot it was identified on")
 
 
 def model_feedforward(model: FuzzyGreyBoxModel, robot: Robot, label: str = "model") -> Feedforward:
@@ -121,6 +147,7 @@ class TrackingTask:
         _check_duration(self.duration_s)
         if not (np.isfinite(self.control_rate_hz) and self.control_rate_hz > 0):
             raise ControlError(f"control rate must be > 0 Hz, got {self.control_rate_hz!r}")
+        _check_memory(self.duration_s, self.control_rate_hz, self.robot.n_joints)
         if self.n_steps < MIN_STEPS:
             raise ControlError(f"duration {self.duration_s} s at {self.control_rate_hz:g} Hz is {self.n_steps} "
                                f"control steps; need at least {MIN_STEPS}")

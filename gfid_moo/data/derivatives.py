@@ -57,13 +57,13 @@ def derivative(x, dt_s: float, window: int = DEFAULT_WINDOW, order: int = DEFAUL
 
 
 def filter_and_differentiate(t_s, q, dq, tau, window: int = DEFAULT_WINDOW, order: int = DEFAULT_ORDER,
-                             acceleration_from: str = "velocity") -> dict[str, np.ndarray]:
+                             acceleration_from: str = "velocity", dt_s: float | None = None) -> dict[str, np.ndarray]:
     """Filtered q, dq, tau and the accelerations ddq, all (K, p), as a dict.
 
     ddq is the derivative of the windowed polynomial fit of dq (acceleration_from=
     "velocity", the default) or the second derivative of that of q ("position").
     q, dq and tau pass through the same Savitzky-Golay low-pass (parallel filtering).
-    t_s must be uniformly sampled.
+    t_s must be uniformly sampled; its step is dt_s, or its median step if None.
     """
     if acceleration_from not in SOURCES:
         raise DataError(f"acceleration_from must be one of {SOURCES}, got {acceleration_from!r}")
@@ -79,7 +79,7 @@ def filter_and_differentiate(t_s, q, dq, tau, window: int = DEFAULT_WINDOW, orde
                         f"{[a.shape[1] for a in arrays.values()]}")
     if len(t_s) < 3:
         raise DataError(f"need at least 3 samples to estimate accelerations, got {len(t_s)}")
-    dt_s = float(np.median(np.diff(t_s)))
+    dt_s = float(np.median(np.diff(t_s))) if dt_s is None else dt_s
     if acceleration_from == "velocity":
         ddq = derivative(arrays["dq"], dt_s, window, order, deriv=1)
     else:

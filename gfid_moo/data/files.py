@@ -1,7 +1,6 @@
 """Joint data files: CSV or Parquet with columns t, q1..qp, dq1..dqp, [ddq1..ddqp], tau1..taup, [segment]."""
 from __future__ import annotations
 
-import math
 import re
 from pathlib import Path
 
@@ -9,11 +8,12 @@ import numpy as np
 import pandas as pd
 
 from gfid_moo.atomic import atomic_path
+from gfid_moo.data.budget import check_memory
 from gfid_moo.data.joint_data import DataError, JointData, RawLog
 from gfid_moo.data.preparation import (
-    LogOptions, Segment, butterworth, check_uniform, cut_window, decimation_ratio, filter_segment, grid_step,
-    median_step,
-    min_lowpass_samples, resample, split_at_gaps, stale_rows, window_of,
+    GRID_FLOATS, GRID_FLOATS_JOINT, LogOptions, Segment, butterworth, check_uniform, cut_window, decimation_ratio,
+    filter_segment, grid_anchor, grid_range, grid_step, median_step,
+    min_lowpass_samples, resample, segment_step, split_at_gaps, stale_rows, window_of,
 )
 
 SUFFIXES = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
@@ -243,16 +243,30 @@ def _uniform(pieces: list[Segment], path: Path, options: LogOptions, notes: list
     dt = options.resample_s if options.resample_s > 0 else grid_step(dt_raw)
     if not dt > 0:
         raise DataError(f"{path}: too few samples to resample")
-    out, gap_rows = [], []
+    t0 = grid_anchor(pieces[0].t[0], dt)
+    parts, gap_rows = [], []
     for piece in pieces:
-        parts, rows = split_at_gaps(piece, options.max_gap_steps) if piece.n > 2 else ([piece], [])
+        split, rows = split_at_gaps(piece, options.max_gap_steps) if piece.n > 2 else ([piece], [])
         gap_rows += rows
-        out += [resample(part, dt, options.resample) for part in parts if part.n > 1]
-    notes.append(f"{path}: resampled ({options.resample}) onto t = k * {dt:.6g} s"
+        parts += [part for part in split if part.n > 1]
+    _check_grid_size(parts, dt, t0, path, options)
+    out = [resample(part, dt, options.resample, t0) for part in parts]
+    notes.append(f"{path}: resampled ({options.resample}) onto t = {f'{t0:.15g} + ' if t0 else ''}k * {dt:.6g} s"
                  + (f"; split at {len(gap_rows)} gap(s) longer than {options.max_gap_steps:g} median steps, "
                     f"at row(s) {', '.join(map(str, gap_rows[:10]))}{' ...' if len(gap_rows) > 10 else ''}"
                     if gap_rows else ""))
     return [piece for piece in out if piece.n > 0]
+
+
+def _check_grid_size(parts: list[Segment], dt: float, t0: float, path: Path, options: LogOptions) -> None:
+    """Refuses resampling grids beyond the memory budget, naming resample_s and max_gap_steps."""
+    if not parts:
+        return
+    n = sum(max(last - first + 1, 0) for first, last in (grid_range(part.t, dt, t0) for part in parts))
+    longest = max(float(np.diff(part.t).max()) for part in parts)
+    check_memory(8 * n * (GRID_FLOATS + GRID_FLOATS_JOINT * parts[0].signals["q"].shape[1]),
+                 f"{path}: resampling onto a grid of {n:.3g} samples of resample_s = {dt:.6g} s (its longest step, "
+                 f"{longest:.6g} s, is no gap at max_gap_steps = {options.max_gap_steps:g})", DataError)
 
 
 def _cut(pieces: list[Segment], options: LogOptions, t_s: np.ndarray):
@@ -264,7 +278,7 @@ def _filtered(pieces: list[Segment], path: Path, options: LogOptions, notes: lis
     """Every segment low-passed, differentiated and decimated apart; segments too short to filter dropped."""
     out, short = [], []
     for piece in pieces:
-        dt = median_step(piece.t) if piece.n > 1 else math.nan
+        dt = segment_step(piece)
         sos, needed = None, 3
         if options.lowpass_hz > 0 and piece.n > 1:
             sos = butterworth(options.lowpass_hz, options.lowpass_order, dt, str(path))

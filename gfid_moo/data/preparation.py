@@ -8,8 +8,10 @@ sampled, as before):
    (counted in meta["stale_rows_dropped"]).
 2. resample: the log is cut at every step longer than max_gap_steps median steps (a gap), and each
    stretch is interpolated ("linear": np.interp; "cubic": scipy's not-a-knot CubicSpline) onto the
-   grid t = k dt (whole multiples of dt = resample_s, or of the median step rounded to 1 us, so that
-   every stretch and file shares one grid). Error on a simulated log (benchmarks/bench_resampling.py: UR5, PID at 1 kHz,
+   grid t = t0 + k dt (dt = resample_s, or the median step rounded to 1 us; t0 the instant k dt nearest
+   the file's first time, so that every stretch of a file shares one grid, t = k dt for a log from 0,
+   and epoch times lose no precision: the arithmetic is in t - t0). Its size is bounded before it is
+   allocated (gfid_moo.data.budget). Error on a simulated log (benchmarks/bench_resampling.py: UR5, PID at 1 kHz,
    logged at 1 kHz with uniform jitter of +-0.4 ms, noise-free, 20,000 samples), relative RMS against
    the same run logged without jitter, worst joint: linear 9e-7 (q), 6e-6 (dq), 3e-6 (tau); cubic 2e-9,
    3e-6, 1e-6; after the 15 Hz low-pass below ddq 8e-6 (linear), 5e-6 (cubic).
@@ -20,8 +22,8 @@ sampled, as before):
    zero phase, squared magnitude) alike to q, dq and tau; ddq by central differences of the filtered
    dq (np.gradient, second order, one-sided at the ends). lowpass_hz = 0: the Savitzky-Golay filter
    and derivative of gfid_moo.data.derivatives.
-5. period_s > 0: every (period_s / dt)-th sample of each filtered stretch (a whole multiple of dt;
-   without lowpass_hz the Savitzky-Golay window is the only anti-aliasing filter).
+5. period_s > 0: every (period_s / dt)-th sample of each filtered stretch (a whole multiple of dt, the
+   grid's step when resampled; without lowpass_hz the Savitzky-Golay window is the only anti-aliasing filter).
 
 Every filter and derivative runs within one segment: never across a gap nor from one file into the next.
 """
@@ -39,6 +41,10 @@ SIGNALS = ("q", "dq", "tau")
 UNIFORM_RTOL = 1e-3  # a step within this of the median is uniform
 MULTIPLE_RTOL = 1e-6  # period_s / dt within this of a whole number
 GRID_ROUNDING_S = 1e-6
+GRID_STEP_RTOL = 1e-9  # a resampled segment's median step off its grid's step by more: stored times are rounded
+# float64 values per resampled sample, GRID_FLOATS + GRID_FLOATS_JOINT p: t, row, the signals, interpolation,
+# filters and the joint data (tracemalloc: 26 with 2 joints), about 1.5 times that
+GRID_FLOATS, GRID_FLOATS_JOINT = 8, 16
 
 
 @dataclass(frozen=True)
@@ -100,18 +106,20 @@ class LogOptions:
 @dataclass(frozen=True, eq=False)
 class Segment:
     """A stretch of one file without a gap: t (K,) increasing, signals q, dq, tau [, ddq] (K, p);
-    `row` (K,) the file rows the samples come from (the row before, for resampled samples)."""
+    `row` (K,) the file rows the samples come from (the row before, for resampled samples); step_s the
+    grid's step of a resampled segment (0: not on a grid; its median step is used)."""
 
     t: np.ndarray
     signals: dict
     row: np.ndarray
+    step_s: float = 0.0
 
     @property
     def n(self) -> int:
         return len(self.t)
 
     def take(self, keep) -> "Segment":
-        return Segment(self.t[keep], {k: v[keep] for k, v in self.signals.items()}, self.row[keep])
+        return Segment(self.t[keep], {k: v[keep] for k, v in self.signals.items()}, self.row[keep], self.step_s)
 
 
 def stale_rows(t: np.ndarray, signals: dict) -> np.ndarray:
@@ -124,6 +132,15 @@ def stale_rows(t: np.ndarray, signals: dict) -> np.ndarray:
 
 def median_step(t: np.ndarray) -> float:
     return float(np.median(np.diff(t)))
+
+
+def segment_step(segment: Segment) -> float:
+    """The step of a uniform segment: its median step, or a resampled segment's grid step where the median
+    is off it by more than GRID_STEP_RTOL (times far from 0, e.g. epoch seconds, are stored to 2.4e-7 s)."""
+    dt = median_step(segment.t) if segment.n > 1 else math.nan
+    if segment.step_s and not abs(dt - segment.step_s) <= GRID_STEP_RTOL * segment.step_s:
+        return segment.step_s
+    return dt
 
 
 def grid_step(median_s: float) -> float:
@@ -159,14 +176,27 @@ def split_at_gaps(segment: Segment, max_gap_steps: float) -> tuple[list[Segment]
     return parts, [int(segment.row[g]) for g in gaps]
 
 
-def resample(segment: Segment, dt_s: float, method: str) -> Segment:
-    """The segment interpolated onto t = k dt_s (k whole) within [t_first, t_last] (module step 2)."""
-    t = segment.t
-    first, last = math.ceil(t[0] / dt_s - 1e-9), math.floor(t[-1] / dt_s + 1e-9)
+def grid_anchor(t_first: float, dt_s: float) -> float:
+    """t0 of the grid t0 + k dt_s of a file whose first time is t_first: the instant k dt_s nearest it."""
+    return round(t_first / dt_s) * dt_s
+
+
+def grid_range(t: np.ndarray, dt_s: float, t0: float = 0.0) -> tuple[int, int]:
+    """First and last k of the grid t0 + k dt_s within [t[0], t[-1]], up to the rounding of the stored times
+    (last < first: none)."""
+    tol = max(1e-9, 4 * float(np.spacing(max(abs(t[0]), abs(t[-1])))) / dt_s)  # in steps; coarser at epoch times
+    return math.ceil((t[0] - t0) / dt_s - tol), math.floor((t[-1] - t0) / dt_s + tol)
+
+
+def resample(segment: Segment, dt_s: float, method: str, t0: float = 0.0) -> Segment:
+    """The segment interpolated onto t = t0 + k dt_s (k whole) within [t_first, t_last] (module step 2),
+    computed in t - t0 (times near an epoch of 1.7e9 s keep their precision)."""
+    t = segment.t - t0
+    first, last = grid_range(segment.t, dt_s, t0)
     grid = np.arange(first, last + 1) * dt_s
     grid = np.clip(grid, t[0], t[-1])  # rounding at the ends: never extrapolate
     if len(grid) == 0:
-        return Segment(grid, {k: v[:0] for k, v in segment.signals.items()}, segment.row[:0])
+        return Segment(grid + t0, {k: v[:0] for k, v in segment.signals.items()}, segment.row[:0], dt_s)
     from scipy.interpolate import CubicSpline  # scipy's submodules load when used: the CLI starts faster
 
     if method == "linear" or len(t) < 4:
@@ -175,7 +205,7 @@ def resample(segment: Segment, dt_s: float, method: str) -> Segment:
     else:
         signals = {k: CubicSpline(t, v, axis=0)(grid) for k, v in segment.signals.items()}
     before = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, len(t) - 1)
-    return Segment(grid, signals, segment.row[before])
+    return Segment(t0 + grid, signals, segment.row[before], dt_s)
 
 
 def butterworth(cutoff_hz: float, order: int, dt_s: float, source: str):
@@ -224,7 +254,7 @@ def filter_segment(segment: Segment, dt_s: float, sos, ratio: int) -> Segment:
         out = {k: lowpass(v, sos) for k, v in zip(SIGNALS, (q, dq, tau))}
         out["ddq"] = np.gradient(out["dq"], dt_s, axis=0, edge_order=2)
     else:
-        out = filter_and_differentiate(segment.t, q, dq, tau)
+        out = filter_and_differentiate(segment.t, q, dq, tau, dt_s=dt_s)
     filtered = Segment(segment.t, out, segment.row)
     return filtered if ratio == 1 else filtered.take(slice(None, None, ratio))
 

@@ -42,6 +42,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from gfid_moo.data.budget import check_memory
 from gfid_moo.data.derivatives import DEFAULT_ORDER, DEFAULT_WINDOW, filter_and_differentiate
 from gfid_moo.data.excitation import FourierPath, excitation_path
 from gfid_moo.data.joint_data import DataError, JointData, RawLog
@@ -54,6 +55,10 @@ LOG_STREAM = 3  # jitter of the sample instants and stale rows (simulate_log)
 DEFAULT_BANDWIDTH_RAD_S = 40.0
 WARMUP_S = 1.0
 PROGRESS_STEPS = 100
+# float64 values per joint held at once, per control step and per logged sample (paths, references, noise,
+# the loop's arrays, the log, filters and the written table): about twice what tracemalloc measures
+FLOATS_PER_STEP = 12
+FLOATS_PER_SAMPLE = 24
 
 
 NOISE_FIELDS = ("position_std", "velocity_std", "torque_std")
@@ -266,6 +271,9 @@ def _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, band
     if progress is not None and not callable(progress):
         raise TypeError(f"progress must be callable(fraction) or None, got {type(progress).__name__}")
     p = robot.n_joints
+    check_memory(8 * p * (FLOATS_PER_STEP * n_samples * ratio + FLOATS_PER_SAMPLE * n_samples),
+                 f"samples = {n_samples} every {dt_s:g} s ({n_samples * ratio:.3g} control steps at "
+                 f"{control_rate_hz:g} Hz, {p} joints)")
     duration_s = n_samples * dt_s
     path_seed, noise_seed = (np.random.SeedSequence([int(seed), stream]) for stream in (TRAINING_STREAM, NOISE_STREAM))
     if path is None:
@@ -455,6 +463,8 @@ def random_test_path(robot: Robot, n_samples: int = 10_000, seed: int = 1, dt_s:
     n_samples = _check_samples(n_samples, 1)
     if not (np.isfinite(dt_s) and dt_s > 0):
         raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
+    check_memory(8 * robot.n_joints * FLOATS_PER_SAMPLE * n_samples,
+                 f"samples = {n_samples} (a test path of {robot.n_joints} joints)")
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), TEST_STREAM]))
     path = excitation_path(robot, n_samples * dt_s, rng)
     t_s, q, dq, ddq = path.sample(n_samples, dt_s)

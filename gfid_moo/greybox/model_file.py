@@ -113,8 +113,10 @@ def _rigid_body_of(st: dict, source: str) -> RigidBody | None:
     entry = st.get("rigid_body")
     if entry is None:
         return None
-    rigid_body = RigidBody.of(_require(entry, "robot", source))
-    if list(rigid_body.columns) != list(_require(entry, "columns", source)):
+    rigid_body = RigidBody.of(_string(_require(entry, "robot", source), source, "structure.rigid_body.robot"))
+    columns = [_integer(c, source, "structure.rigid_body.columns") for c in _list(entry, "columns", source,
+                                                                                  "structure.rigid_body.columns")]
+    if list(rigid_body.columns) != columns:
         raise ModelFileError(f"{source}: the base columns of robot {rigid_body.robot!r} are "
                              f"{list(rigid_body.columns)}, the model was identified with {entry['columns']}")
     return rigid_body
@@ -131,6 +133,59 @@ def _list(mapping, key, source, where) -> list:
     if not isinstance(value, list) or not value:
         raise ModelFileError(f"{source}: key {where!r} must be a non-empty list, got {value!r}")
     return value
+
+
+def _number(value, source: str, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):  # json: true is a bool, "5.43" a string
+        raise ModelFileError(f"{source}: key {where!r} must be a number, got {value!r}")
+    return float(value)
+
+
+def _integer(value, source: str, where: str, low: int | None = None, high: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or (low is not None and not low <= value <= high):
+        bounds = "" if low is None else f" in [{low}, {high}]"
+        raise ModelFileError(f"{source}: key {where!r} must be an integer{bounds}, got {value!r}")
+    return value
+
+
+def _string(value, source: str, where: str) -> str:
+    if not isinstance(value, str):
+        raise ModelFileError(f"{source}: key {where!r} must be a string, got {value!r}")
+    return value
+
+
+def _strings(values, source: str, where: str) -> list:
+    if not isinstance(values, list):
+        raise ModelFileError(f"{source}: key {where!r} must be a list of names, got {values!r}")
+    return [_string(v, source, where) for v in values]
+
+
+def _numbers(values: list, source: str, where: str) -> np.ndarray:
+    return np.array([_number(v, source, where) for v in values], dtype=float)
+
+
+def _check_fls_inputs(fls: dict, allowed, source: str, where: str) -> None:
+    """An FLS's "inputs" are inputs of its candidate (`allowed`), those its MFs are on and that each rule's
+    "if" and "then" name."""
+    missing = [key for key in ("inputs", "mfs", "rules") if key not in fls]
+    if missing:
+        raise ModelFileError(f"{source}: missing key '{where}.{missing[0]}'")
+    inputs = set(_strings(fls["inputs"], source, f"{where}.inputs"))
+    if not inputs <= set(allowed):
+        raise ModelFileError(f"{source}: key '{where}.inputs': {sorted(inputs)} must be inputs of {list(allowed)}")
+    for key in ("mfs", "rules"):
+        if not isinstance(fls[key], list) or not all(isinstance(item, dict) for item in fls[key]):
+            raise ModelFileError(f"{source}: key '{where}.{key}' must be a list of objects, got {fls[key]!r}")
+    used = {mf.get("input") for mf in fls["mfs"]}
+    if used != inputs:
+        raise ModelFileError(f"{source}: key '{where}.inputs': {sorted(inputs)} are not the inputs of its MFs "
+                             f"{sorted(used, key=str)}")
+    for k, rule in enumerate(fls["rules"]):
+        for key, names in (("if", inputs), ("then", inputs | {"bias"})):
+            part = rule.get(key)
+            if not isinstance(part, dict) or set(part) != names:
+                raise ModelFileError(f"{source}: key '{where}.rules[{k}].{key}' must name {sorted(names)} "
+                                     f"(the FLS's inputs), got {part!r}")
 
 
 def _check_finite(value, source: str, where: str = "") -> None:
@@ -151,25 +206,29 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
     _check_finite({k: v for k, v in spec.items() if k != "meta"}, source)
     st = _require(spec, "structure", source)
     try:
-        structure = GreyBoxStructure.from_names(int(_require(st, "n_joints", source)),
-                                                _list(st, "unknowns", source, "structure.unknowns"),
-                                                st.get("label", "model"), st.get("velocity_terms", "independent"),
-                                                _rigid_body_of(st, source), st.get("fls_only", ()))
+        structure = GreyBoxStructure.from_names(
+            _integer(_require(st, "n_joints", source), source, "structure.n_joints"),
+            _strings(_list(st, "unknowns", source, "structure.unknowns"), source, "structure.unknowns"),
+            _string(st.get("label", "model"), source, "structure.label"),
+            _string(st.get("velocity_terms", "independent"), source, "structure.velocity_terms"),
+            _rigid_body_of(st, source), _strings(st.get("fls_only", []), source, "structure.fls_only"))
         inputs = _require(spec, "inputs", source)
         joint_names = _list(inputs, "joints", source, "inputs.joints")
         p = structure.n_joints
         allowed = [f"q{j + 1}" for j in range(p)] + [f"dq{j + 1}" for j in range(p)]
 
         def signals(names, where):
-            if not all(isinstance(n, str) and n in allowed for n in names) or len(set(names)) < len(names):
+            if (not isinstance(names, list) or not all(isinstance(n, str) and n in allowed for n in names)
+                    or len(set(names)) < len(names)):
                 raise ModelFileError(f"{source}: key {where!r}: {names!r} must be distinct names of {allowed}")
             return tuple(allowed.index(n) for n in names)
 
         shared = signals(joint_names, "inputs.joints")
         input_joints = tuple(j % p for j in shared)
-        q_lower = np.array(_list(inputs, "q_lower", source, "inputs.q_lower"), dtype=float)
-        q_upper = np.array(_list(inputs, "q_upper", source, "inputs.q_upper"), dtype=float)
-        n_mfs = tuple(int(k) for k in _list(inputs, "mfs_per_input", source, "inputs.mfs_per_input"))
+        q_lower = _numbers(_list(inputs, "q_lower", source, "inputs.q_lower"), source, "inputs.q_lower")
+        q_upper = _numbers(_list(inputs, "q_upper", source, "inputs.q_upper"), source, "inputs.q_upper")
+        n_mfs = tuple(_integer(k, source, "inputs.mfs_per_input")
+                      for k in _list(inputs, "mfs_per_input", source, "inputs.mfs_per_input"))
         if len(n_mfs) != len(joint_names) or not all(1 <= k <= MAX_MFS for k in n_mfs):
             # the rule grid is their product: bounded before anything is allocated
             raise ModelFileError(f"{source}: key 'inputs.mfs_per_input': {list(n_mfs)} must be one integer in "
@@ -184,7 +243,8 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
             if not isinstance(per_candidate, dict) or sorted(per_candidate) != sorted(names):
                 raise ModelFileError(f"{source}: key 'inputs.per_candidate' must give the inputs of {names}")
             candidate_inputs = tuple(signals(per_candidate[n], f"inputs.per_candidate.{n}") for n in names)
-        dq_bounds = [np.array(inputs[k], dtype=float) if k in inputs else None for k in ("dq_lower", "dq_upper")]
+        dq_bounds = [_numbers(_list(inputs, k, source, f"inputs.{k}"), source, f"inputs.{k}") if k in inputs else None
+                     for k in ("dq_lower", "dq_upper")]
         if dq_bounds[0] is not None and not (dq_bounds[0].shape == dq_bounds[1].shape == (p,)
                                              and (dq_bounds[1] > dq_bounds[0]).all()):
             raise ModelFileError(f"{source}: keys 'inputs.dq_lower', 'inputs.dq_upper' must give {p} ranges, upper > lower")
@@ -205,26 +265,33 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
         mf_on = np.zeros((n_c, n, kmax), bool)
         weights, consequents = np.zeros((n_c, m)), np.zeros((n_c, m, n + 1))
         scale, fls_on = np.ones(n_c), np.zeros(n_c, bool)
-        constants = np.array([float(functions[name]["constant"]) for name in structure.names])
+        constants = np.array([_number(_require(functions[name], "constant", source), source,
+                                      f"functions.{name}.constant") for name in structure.names])
         for c, u in enumerate(candidates):
             position = {name: i for i, name in enumerate(layout_names[c])}
-            fls = functions[structure.names[u]].get("fls")
+            fls, where = functions[structure.names[u]].get("fls"), f"functions.{structure.names[u]}.fls"
             if fls is None:
                 continue
-            fls_on[c], scale[c] = True, float(fls["scale"])
-            for mf in fls["mfs"]:
-                i, j = position[mf["input"]], int(mf["mf"]) - 1
-                centres[c, i, j], spreads[c, i, j], mf_on[c, i, j] = float(mf["centre"]), float(mf["spread"]), True
-            for rule in fls["rules"]:
+            if not isinstance(fls, dict):
+                raise ModelFileError(f"{source}: key {where!r} must be an object or null, got {fls!r}")
+            _check_fls_inputs(fls, position, source, where)
+            fls_on[c], scale[c] = True, _number(_require(fls, "scale", source), source, f"{where}.scale")
+            for k, mf in enumerate(fls["mfs"]):
+                i = position[mf["input"]]
+                j = _integer(mf.get("mf"), source, f"{where}.mfs[{k}].mf", 1, n_mfs[i]) - 1
+                centres[c, i, j] = _number(mf.get("centre"), source, f"{where}.mfs[{k}].centre")
+                spreads[c, i, j] = _number(mf.get("spread"), source, f"{where}.mfs[{k}].spread")
+                mf_on[c, i, j] = True
+            for k, rule in enumerate(fls["rules"]):
                 index = [0] * n
                 for name, j in rule["if"].items():
-                    index[position[name]] = int(j) - 1
+                    index[position[name]] = _integer(j, source, f"{where}.rules[{k}].if.{name}", 1,
+                                                     n_mfs[position[name]]) - 1
                 flat = int(np.ravel_multi_index(index, n_mfs))
-                weights[c, flat] = float(rule["weight"])
-                consequents[c, flat, 0] = float(rule["then"]["bias"])
+                weights[c, flat] = _number(rule.get("weight"), source, f"{where}.rules[{k}].weight")
                 for name, value in rule["then"].items():
-                    if name != "bias":
-                        consequents[c, flat, position[name] + 1] = float(value)
+                    consequents[c, flat, 0 if name == "bias" else position[name] + 1] = _number(
+                        value, source, f"{where}.rules[{k}].then.{name}")
         layout = FuzzyGreyBoxLayout(structure, candidates, input_joints, q_lower, q_upper, tsk, scale,
                                     candidate_inputs, *dq_bounds)
         population = TSKPopulation(tsk, centres, spreads, mf_on, weights, consequents)
@@ -238,6 +305,19 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
 def save_model(model: FuzzyGreyBoxModel, path, meta: dict | None = None) -> Path:
     """Write atomically, so an interrupted save never leaves a half-written model."""
     return write_text_atomic(path, json.dumps(model_to_dict(model, meta), indent=2) + "\n")
+
+
+def recorded_robot(path) -> tuple[str, str] | None:
+    """(key, robot) of the robot a model file records (load it with load_model first): meta.robot, the robot
+    its data came from (baseline, identify of a simulated robot, the control study), else its backbone's
+    (a nominal backbone may stand for drawn variants of its robot); None if it records none."""
+    spec = json.loads(Path(path).read_text(encoding="utf-8"))
+    meta, rigid_body = spec.get("meta"), spec["structure"].get("rigid_body")
+    for key, robot in (("meta.robot", meta.get("robot") if isinstance(meta, dict) else None),
+                       ("structure.rigid_body.robot", rigid_body["robot"] if rigid_body is not None else None)):
+        if isinstance(robot, str):
+            return key, robot
+    return None
 
 
 def load_model(path) -> FuzzyGreyBoxModel:

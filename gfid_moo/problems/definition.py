@@ -311,12 +311,17 @@ class ProblemDefinition:
                 "training.max_columns or a smaller structure")
         return limit
 
-    def _structure(self, n_joints: int) -> GreyBoxStructure:
+    @property
+    def structure_path(self) -> str:
+        """structure.name; a relative .toml file is taken relative to the problem file."""
         name = self.structure
         if name.endswith(".toml") and not Path(name).is_absolute() and self.source != "<defaults>":
             name = str(Path(self.source).parent / name)
+        return name
+
+    def _structure(self, n_joints: int) -> GreyBoxStructure:
         try:
-            return load_structure(name, n_joints, self.structure_robot, self.friction, self.residuals)
+            return load_structure(self.structure_path, n_joints, self.structure_robot, self.friction, self.residuals)
         except StructureError as err:
             raise ProblemFileError(f"{self.source}: [structure]: {err}") from err
 

@@ -2,6 +2,7 @@
 example-robot-data arms and user URDFs."""
 from __future__ import annotations
 
+import hashlib
 import re
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import numpy as np
 from gfid_moo.robots.robot import Robot, RobotError
 from gfid_moo.robots import scara as _scara  # the module stays reachable as gfid_moo.robots.scara
 from gfid_moo.robots import vertical_arm as _vertical_arm
-from gfid_moo.robots.urdf import EXAMPLE_ROBOTS, example_robot, robot_from_urdf
+from gfid_moo.robots.urdf import EXAMPLE_ROBOTS, example_robot, example_robot_path, robot_from_urdf
 
 ROBOT_NAMES = ("scara",) + tuple(EXAMPLE_ROBOTS)
 # built in code beside ROBOT_NAMES; SEED a non-negative int, parameters drawn with DRAWN_SPREAD
@@ -66,4 +67,18 @@ def load_robot(name_or_path, *, friction=None, armature=None) -> Robot:
     return robot_from_urdf(path, friction=friction, armature=armature)
 
 
-__all__ = ["Robot", "RobotError", "load_robot", "ROBOT_NAMES", "BUILT_NAMES"]
+def robot_identity(name_or_path) -> tuple[str, str] | None:
+    """What a robot name or URDF path stands for, the same for every spelling: ("built", the robot's name) for
+    those built in code, ("urdf", the sha256 of the file) for example-robot-data's and URDF files; None if
+    it names nothing (a file that is gone)."""
+    try:
+        robot = _built_robot(str(name_or_path))
+        if robot is not None:
+            return "built", robot.name
+        path = example_robot_path(name_or_path) if name_or_path in EXAMPLE_ROBOTS else Path(name_or_path)
+        return "urdf", hashlib.sha256(path.read_bytes()).hexdigest()
+    except (RobotError, OSError):
+        return None
+
+
+__all__ = ["Robot", "RobotError", "load_robot", "robot_identity", "ROBOT_NAMES", "BUILT_NAMES"]

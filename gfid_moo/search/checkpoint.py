@@ -10,14 +10,22 @@ generator is part of its state, so a resumed run evaluates exactly what the unin
 The problem itself (its data) is not pickled: it is rebuilt from the same files and put back in
 place of every reference to it (pickle's persistent ids). `front.csv` beside the state holds the
 archive's objectives for a reader while the run goes on.
+
+Unpickling runs whatever code a pickle names, so the state is signed: `state.pkl` is STATE_HEADER, the
+HMAC-SHA256 of the settings' digest and the pickle under a key kept outside the output folder
+(key_path(): $GFID_MOO_KEY_DIR, else $XDG_CACHE_HOME/gfid_moo, else ~/.cache/gfid_moo; 32 random bytes
+made once, mode 0600), then the pickle. A state whose tag does not verify is refused, never unpickled.
 """
 from __future__ import annotations
 
 import hashlib
+import hmac
 import importlib
 import io
 import json
+import os
 import pickle
+import secrets
 import shutil
 import sys
 import time
@@ -32,6 +40,9 @@ from gfid_moo.atomic import atomic_path, write_text_atomic
 STATE_FORMAT = "gfid_moo.identify_checkpoint/1"
 EVERY_GENERATIONS = 10
 EVERY_SECONDS = 30.0
+STATE_HEADER = b"gfid_moo checkpoint hmac-sha256\n"
+KEY_DIR_ENV = "GFID_MOO_KEY_DIR"
+KEY_BYTES = 32
 
 
 class CheckpointError(ValueError):
@@ -45,6 +56,47 @@ def file_digest(path) -> str:
         for chunk in iter(lambda: handle.read(1 << 20), b""):
             digest.update(chunk)
     return digest.hexdigest()
+
+
+def key_path() -> Path:
+    """The file of the key that signs checkpoint states (see the module's docstring)."""
+    folder = os.environ.get(KEY_DIR_ENV)
+    if not folder:
+        folder = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "gfid_moo"
+    return Path(folder) / "checkpoint.key"
+
+
+def checkpoint_key(create: bool = False) -> bytes | None:
+    """The signing key (made once with `create`; None if there is none); refused if others may read it."""
+    path = key_path()
+    if create and not path.exists():
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        try:
+            path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+            with open(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600), "wb") as handle:
+                handle.write(secrets.token_bytes(KEY_BYTES))
+            os.link(tmp, path)  # whole or not at all; a key another process made first is kept
+        except FileExistsError:
+            pass
+        except OSError as err:
+            raise CheckpointError(f"{path}: cannot make the checkpoint key ({err}); set {KEY_DIR_ENV} to a "
+                                  "writable folder") from err
+        finally:
+            tmp.unlink(missing_ok=True)
+    try:
+        status, key = path.stat(), path.read_bytes()
+    except FileNotFoundError:
+        return None
+    except OSError as err:
+        raise CheckpointError(f"{path}: cannot read the checkpoint key: {err}") from err
+    if status.st_mode & 0o077 or status.st_uid != os.getuid() or len(key) < KEY_BYTES:
+        raise CheckpointError(f"{path}: the checkpoint key must be {KEY_BYTES} bytes or more, yours, mode 0600 "
+                              f"(found {len(key)} bytes, mode {status.st_mode & 0o777:o}): remove it to make a new one")
+    return key
+
+
+def _tag(key: bytes, digest: str, payload: bytes) -> bytes:
+    return hmac.new(key, digest.encode() + payload, hashlib.sha256).digest()
 
 
 def _module_attribute(module: str, name: str):
@@ -112,7 +164,9 @@ class Checkpoint:
         return self.state_path.exists()
 
     def check(self) -> None:
-        """Raise CheckpointError (naming the folder) if a saved state was made with other settings."""
+        """Raise CheckpointError (naming the folder) if a saved state was made with other settings or is not
+        signed with the checkpoint key."""
+        checkpoint_key(create=True)  # the key a save needs: made, or refused, before the work
         if not self.exists():
             return
         try:
@@ -126,21 +180,37 @@ class Checkpoint:
                       if saved_settings.get(k) != v] or ["its digest differs"]
             raise CheckpointError(f"{self.folder}: a checkpoint of a run with other settings ({', '.join(differ)}); "
                                   "start afresh with --restart or choose another output folder")
+        self._verified_payload()
 
     def load(self, problems: dict):
         """(algorithm, archive) of the saved state, the problems put back, or None without a state."""
         self.check()
         if not self.exists():
             return None
+        payload = self._verified_payload()
         try:
-            with open(self.state_path, "rb") as handle:
-                state = _Unpickler(handle, problems).load()
+            state = _Unpickler(io.BytesIO(payload), problems).load()
             if state["format"] != STATE_FORMAT or state["digest"] != self.digest():
                 raise ValueError("the state does not belong to settings.json")
         except Exception as err:  # a pickle can fail in many ways; all mean: this state is unusable
             raise CheckpointError(f"{self.folder}: unusable checkpoint state ({type(err).__name__}: {err}); start "
                                   "afresh with --restart or remove the folder") from err
         return state["algorithm"], state["archive"]
+
+    def _verified_payload(self) -> bytes:
+        """The pickle of state.pkl once its tag verifies; CheckpointError otherwise (it is not unpickled)."""
+        try:
+            blob = self.state_path.read_bytes()
+        except OSError as err:
+            raise CheckpointError(f"{self.folder}: cannot read the checkpoint state: {err}") from err
+        key, size = checkpoint_key(), len(STATE_HEADER) + hashlib.sha256().digest_size
+        payload = blob[size:]
+        if (key is None or not blob.startswith(STATE_HEADER)
+                or not hmac.compare_digest(blob[len(STATE_HEADER):size], _tag(key, self.digest(), payload))):
+            raise CheckpointError(f"{self.state_path}: not signed with the checkpoint key {key_path()} (written "
+                                  "elsewhere or altered), so not loaded: start afresh with --restart or remove the "
+                                  "folder")
+        return payload
 
     def save(self, algorithm, archive, problems: dict) -> None:
         """Write settings.json (first) and state.pkl atomically; the state is the algorithm as it will be
@@ -159,8 +229,9 @@ class Checkpoint:
         finally:
             algorithm.n_iter -= 1
             algorithm.callback = callback
+        payload = buffer.getvalue()
         with atomic_path(self.state_path) as tmp:
-            tmp.write_bytes(buffer.getvalue())
+            tmp.write_bytes(STATE_HEADER + _tag(checkpoint_key(create=True), self.digest(), payload) + payload)
         if archive.F is not None:
             header = ",".join(f"f{i + 1}" for i in range(archive.F.shape[1]))
             text = io.StringIO()

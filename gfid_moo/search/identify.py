@@ -17,12 +17,17 @@ from threadpoolctl import threadpool_limits
 from gfid_moo.algorithms.factory import make_algorithm
 from gfid_moo.coding.gray_problem import GrayCodedProblem
 from gfid_moo.search.checkpoint import Checkpoint, CheckpointCallback
+from gfid_moo.data.budget import check_memory
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel
 from gfid_moo.operators.archive import NonDominatedArchive
 from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem, relative_rms_percent
 
 
+# bytes per individual, INDIVIDUAL_BYTES + 8 FLOATS_PER_VARIABLE n_var: pymoo's individuals, offspring, the
+# evaluation's chunks, the archive and the front's refit (tracemalloc: 60-66 KB on the 51 variables of a
+# tiny problem, real or Gray-coded)
+INDIVIDUAL_BYTES, FLOATS_PER_VARIABLE = 96 * 1024, 16
 NO_FINITE_ERROR = ("no solution with a finite error to choose from (are the data's torques finite and of a "
                    "sensible size?)")
 
@@ -167,6 +172,8 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
     run_problem = problem
     if algorithm == "mpga" and problem.vtype is not bool:
         run_problem = GrayCodedProblem(problem, n_bits=problem.n_bits)
+    check_memory(pop_size * (INDIVIDUAL_BYTES + 8 * FLOATS_PER_VARIABLE * run_problem.n_var),
+                 f"pop_size = {pop_size} ({run_problem.n_var} variables)")
     archive, search = ArchiveCallback(), None
     extra = [callback] if callback is not None else []
     if checkpoint is not None:

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 from pymoo.core.problem import Problem
 
+from gfid_moo.atomic import check_output_dir
 from gfid_moo.study.definition import PYMOO_PREFIX, ProblemRef, RunSpec, StudyDefinition, load_study
 from gfid_moo.study.run_file import (  # noqa: F401 (read_run, RunFileError: part of the runner's API)
     RUN_FORMAT, RunFileError, read_run, run_path, timing_path, write_json_atomic,
@@ -338,7 +339,7 @@ def cmd_study(args) -> int:
     """`gfid-moo study FILE [--scheduler ADDRESS|local|serial] [--out DIR] [--quick]`."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     study = load_study(args.file, quick=getattr(args, "quick", False))
-    out = Path(args.out) if getattr(args, "out", None) else default_out(study)
+    out = check_output_dir(Path(args.out) if getattr(args, "out", None) else default_out(study), inputs=[args.file])
     scheduler = getattr(args, "scheduler", None) or "local"
     run = run_and_report(study, out, scheduler=scheduler)
     print(f"{study.label}: {len(run.kept) + len(run.ran)}/{run.total} runs in {out}/runs "
