@@ -281,7 +281,7 @@ def cmd_baseline(args) -> int:
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
         ranges = (data.q.min(axis=0), data.q.max(axis=0))
-        meta = {"command": "baseline", "data": ", ".join(args.data)}
+        meta = {"command": "baseline", "data": ", ".join(args.data), "robot": args.urdf}
         save_model(constant_model(structure, consistent.x_, *ranges), out / "model.json",
                    meta={**meta, "fit": "consistent", "physical_parameters": consistent.physical_parameters()})
         save_model(constant_model(structure, classical.x_, *ranges), out / "classical_model.json",

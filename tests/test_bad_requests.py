@@ -217,6 +217,7 @@ def test_a_population_beyond_the_memory_budget_is_refused_before_the_search(tmp_
 
 def test_resampling_across_a_huge_gap_is_refused_naming_the_settings(tmp_path):
     frame = joint_data_frame(random_joint_data(200, 2, seed=4)).drop(columns=["ddq1", "ddq2"])
+    frame[["tau1", "tau2"]] = np.random.default_rng(4).normal(size=(200, 2))  # a log with torques to fit
     frame.loc[100:, "t"] += 1e9
     frame.to_csv(tmp_path / "gap.csv", index=False)
     done = run_limited(["lsq", "gap.csv", "--resample", "linear", "--max-gap-steps", "1e15"], tmp_path)
@@ -382,7 +383,7 @@ def test_epoch_timestamps_resample_and_decimate_as_a_log_from_zero(tmp_path, cap
         assert main(["lsq", str(tmp_path / name), "--structure", "rigid_body", "--urdf", "double_pendulum",
                      "--resample", "linear", "--resample-s", "0.005", "--period-s", "0.01", "--json"]) == 0
         out = json.loads(capsys.readouterr().out)
-        assert out["n_samples"] == 300
+        assert out["n_samples"] == 290  # 300 at 10 ms, the Savitzky-Golay filter's 2 x 5 edge samples left out
         constants.append(np.array(list(out["constants"].values())))
     np.testing.assert_allclose(constants[1], constants[0], rtol=1e-4, atol=1e-6 * np.abs(constants[0]).max())
 

@@ -34,7 +34,7 @@ def kinova_style_log(path, n_samples=600, seed=0, robot="ur5", dead_joint=None):
 
 def test_a_column_map_and_a_time_unit_read_a_log_as_it_is_named(tmp_path):
     data = kinova_style_log(tmp_path / "log.csv")
-    options = LogOptions(columns=KINOVA_COLUMNS, time_scale=0.001)
+    options = LogOptions(columns=KINOVA_COLUMNS, time_scale=0.001, trim_edges=False)
     read, _ = read_experiments([tmp_path / "log.csv"], options)
     np.testing.assert_allclose(read.t_s, np.arange(600) * 0.001)
     np.testing.assert_allclose(read.q, data.q, atol=1e-5)  # the Savitzky-Golay filter of the estimated ddq
@@ -65,7 +65,7 @@ def test_a_problem_file_takes_the_column_map_as_a_table(tmp_path):
     (tmp_path / "p.toml").write_text('[data]\nfile = "log.csv"\ntime_scale = 0.001\n'
                                      'columns = { t = "Time", q = "Position{i}", dq = "Velocity{i}", tau = "Torque{i}" }\n')
     data, _ = ProblemDefinition.from_toml(tmp_path / "p.toml").load_data()
-    assert data.n_joints == 6 and data.t_s[-1] == pytest.approx(0.599)
+    assert data.n_joints == 6 and data.t_s[-1] == pytest.approx(0.599 - 0.010)  # the filter's edge left out
 
 
 def test_a_file_whose_torques_are_all_constant_is_refused_for_training_naming_it(tmp_path):
