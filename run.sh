@@ -23,5 +23,6 @@ if [ ${#quick[@]} -eq 0 ]; then
     python studies/paper_ga.py
     python studies/generalisation.py
     python studies/real_robots.py
+    python studies/kinova_gen3.py
     python studies/control.py
 fi
