@@ -14,8 +14,10 @@ import threading
 from contextlib import contextmanager
 from pathlib import Path
 
+from gfid_moo.errors import GfidMooError
 
-class OutputPathError(ValueError):
+
+class OutputPathError(GfidMooError, ValueError):
     """An output path that cannot be written, naming the path and why."""
 
 

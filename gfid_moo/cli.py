@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 import time
 from pathlib import Path
@@ -12,10 +11,11 @@ import numpy as np
 
 from gfid_moo.data.joint_data import DataError
 from gfid_moo.data.preparation import RESAMPLE_METHODS, LogOptions
-from gfid_moo.greybox.structure import DEFAULT_STRUCTURE, StructureError
+from gfid_moo.greybox.structure import DEFAULT_STRUCTURE
 from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL
 from gfid_moo.paper import PAPER_TABLE_1
 from gfid_moo.robots.robot import DEFAULT_FRICTION_EPS, DEFAULT_STRIBECK_VELOCITY
+from gfid_moo.errors import GfidMooError, UsageError
 
 class Progress:
     """A one-line progress display on stderr (silent when stderr is not a terminal, unless forced)."""
@@ -48,7 +48,7 @@ def _friction_terms(text: str | None) -> tuple[str, ...] | None:
     terms = tuple(t.strip() for t in text.split(",") if t.strip())
     unknown = [t for t in terms if t not in FRICTION_TERMS]
     if unknown or not terms:
-        raise ValueError(f"--friction must list terms of {FRICTION_TERMS} separated by commas, got {text!r}")
+        raise UsageError(f"--friction must list terms of {FRICTION_TERMS} separated by commas, got {text!r}")
     return terms
 
 
@@ -59,7 +59,7 @@ def _per_joint(text: str | None, option: str):
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
-        raise ValueError(f"{option} must be a number or comma-separated numbers (one per joint), got {text!r}") from None
+        raise UsageError(f"{option} must be a number or comma-separated numbers (one per joint), got {text!r}") from None
     return values[0] if len(values) == 1 else values
 
 
@@ -85,15 +85,15 @@ def cmd_simulate(args) -> int:
     rate = {}
     if args.log_rate_hz is not None:
         if not (np.isfinite(args.log_rate_hz) and args.log_rate_hz > 0):
-            raise ValueError(f"--log-rate-hz must be > 0, got {args.log_rate_hz}")
+            raise UsageError(f"--log-rate-hz must be > 0, got {args.log_rate_hz}")
         rate = {"dt_s": 1.0 / args.log_rate_hz}
     start = time.perf_counter()
     if args.test_path:
         if args.spikes or args.start_transient:
-            raise ValueError("--test-path is exact (noise-free, true torques): --spikes and --start-transient do not "
+            raise UsageError("--test-path is exact (noise-free, true torques): --spikes and --start-transient do not "
                              "apply")
         if raw:
-            raise ValueError("--test-path is exact (noise-free, analytic ddq, true torques): --raw, --jitter-ms and "
+            raise UsageError("--test-path is exact (noise-free, analytic ddq, true torques): --raw, --jitter-ms and "
                              "--stale-fraction do not apply; simulate a raw test log with another --seed")
         data = random_test_path(robot, n_samples=args.samples, seed=args.seed, **rate)
     elif raw:
@@ -199,7 +199,7 @@ def cmd_lsq(args) -> int:
     if args.out:
         check_output_file(args.out, inputs=[*args.data, args.structure, args.urdf])
         if Path(args.out).suffix.lower() != ".json":
-            raise ValueError(f"{args.out}: --out writes the constant model as JSON: give a name ending in .json")
+            raise UsageError(f"{args.out}: --out writes the constant model as JSON: give a name ending in .json")
     data, _ = read_data_arguments(args)
     structure = _structure_for(args, data.n_joints)
     model = fit_constants(structure, data)
@@ -230,7 +230,7 @@ def _check_urdf_applies(structure: str | None, urdf: str | None) -> None:
     from gfid_moo.greybox.structure import RIGID_BODY
 
     if urdf is not None and (structure or DEFAULT_STRUCTURE) != RIGID_BODY:
-        raise ValueError(f"--urdf applies to structure {RIGID_BODY!r} only: structure "
+        raise UsageError(f"--urdf applies to structure {RIGID_BODY!r} only: structure "
                          f"{structure or DEFAULT_STRUCTURE!r} has no rigid-body backbone")
 
 
@@ -251,7 +251,7 @@ def cmd_baseline(args) -> int:
     data, test = read_data_arguments(args)
     if args.test is not None:
         if test is not None:
-            raise ValueError("give --test or a test window (--test-window, --test-fraction), not both")
+            raise UsageError("give --test or a test window (--test-window, --test-fraction), not both")
         options = LogOptions(**{**data_arguments(args), "test_window": None, "test_fraction": None})
         test = read_joint_data(args.test, n_joints=data.n_joints, options=options, measured_torque=True)
     structure = load_structure("rigid_body", data.n_joints, args.urdf, _friction_terms(args.friction))
@@ -371,9 +371,9 @@ def cmd_identify(args) -> int:
                                   "checkpoint/state.pkl", "checkpoint/front.csv"))
     for option, value, minimum in (("--evals", args.evals, 1), ("--pop-size", args.pop_size, 2)):
         if value < minimum:
-            raise ValueError(f"{option} must be >= {minimum}, got {value}")
+            raise UsageError(f"{option} must be >= {minimum}, got {value}")
     if not (np.isfinite(args.tolerance) and args.tolerance >= 0):
-        raise ValueError(f"--tolerance must be a finite number >= 0, got {args.tolerance}")
+        raise UsageError(f"--tolerance must be a finite number >= 0, got {args.tolerance}")
     checkpoint = _identify_checkpoint(args, definition, out)
     data, test = definition.read_data(args.data, args.test) if args.data else (None, None)
     if args.test and not args.data:
@@ -445,7 +445,7 @@ def _with_data_arguments(definition, args):
     if args.data:
         changes.update(data_file=None, data_files=tuple(args.data))
     if args.test and (definition.log_options().has_test_part or "test_window" in changes or "test_fraction" in changes):
-        raise ValueError("give --test or a test window (--test-window, --test-fraction, data.test_*), not both")
+        raise UsageError("give --test or a test window (--test-window, --test-fraction, data.test_*), not both")
     if "test_window" in changes or "test_fraction" in changes:
         changes.update(test_file=None, test_window=changes.get("test_window"), test_fraction=changes.get("test_fraction"))
     if not changes:
@@ -709,7 +709,7 @@ def main(argv=None) -> int:
         previous = signal.signal(signal.SIGTERM, raise_terminated)  # finally blocks (temporary files) run
     try:
         return args.run(args)
-    except (DataError, StructureError, ValueError, FileNotFoundError, RuntimeError) as err:
+    except (GfidMooError, OSError) as err:  # the user's input or the file system; anything else is a bug
         print(f"gfid-moo {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

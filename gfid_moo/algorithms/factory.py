@@ -9,6 +9,7 @@ from gfid_moo.algorithms.multi_population_ga import DEFAULT_SUBPOPULATIONS, Mult
 from gfid_moo.coding.gray_problem import unwrapped
 from gfid_moo.operators.mutation import ExpressedBitflipMutation
 from gfid_moo.operators.sampling import GridSampling
+from gfid_moo.errors import UsageError
 
 ALGORITHMS = ("mpga", "nsga2", "smsemoa", "agemoea2")
 
@@ -43,13 +44,13 @@ def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: in
     from `GridSampling` (FLSs starting at their constants: section 5 evolves FLSs and constants together);
     mpga is the paper's GA (binary only: wrap real problems with GrayCodedProblem)."""
     if name not in ALGORITHMS:
-        raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {name!r}")
+        raise UsageError(f"algorithm must be one of {ALGORITHMS}, got {name!r}")
     grey_box = hasattr(unwrapped(problem), "layout")
     if name == "mpga":
         if not is_binary(problem):
-            raise ValueError("mpga evolves bit strings: use a binary encoding or wrap the problem in GrayCodedProblem")
+            raise UsageError("mpga evolves bit strings: use a binary encoding or wrap the problem in GrayCodedProblem")
         if pop_size % n_subpopulations:
-            raise ValueError(f"pop_size {pop_size} must be a multiple of n_subpopulations {n_subpopulations}")
+            raise UsageError(f"pop_size {pop_size} must be a multiple of n_subpopulations {n_subpopulations}")
         sampling = GridSampling() if grey_box else BinaryRandomSampling()
         return MultiPopulationGA(n_subpopulations=n_subpopulations, subpopulation_size=pop_size // n_subpopulations,
                                  sampling=sampling, mutation=bit_mutation(problem))

@@ -18,6 +18,7 @@ from gfid_moo.operators.migration import Migration
 from gfid_moo.operators.ordering import population_order, round_half_up
 from gfid_moo.operators.reinsertion import FitnessReinsertion
 from gfid_moo.operators.selection.sus import StochasticUniversalSampling
+from gfid_moo.errors import UsageError
 
 
 DEFAULT_SUBPOPULATIONS = 4  # GEATbx default
@@ -90,11 +91,11 @@ class MultiPopulationGA(Algorithm):
         _check_count("n_subpopulations", n_subpopulations, 1)
         _check_count("subpopulation_size", subpopulation_size, 2)
         if not (np.isfinite(generation_gap) and generation_gap > 0):
-            raise ValueError(f"generation_gap must be a positive number, got {generation_gap}")
+            raise UsageError(f"generation_gap must be a positive number, got {generation_gap}")
         if weights is not None:
             weights = np.asarray(weights, dtype=float)
             if weights.ndim != 1 or weights.size == 0 or not np.all(np.isfinite(weights)):
-                raise ValueError(f"weights must be a non-empty 1-D array of finite numbers, got {weights!r}")
+                raise UsageError(f"weights must be a non-empty 1-D array of finite numbers, got {weights!r}")
         if archive is True:
             archive = NonDominatedArchive()
         elif archive is False:
@@ -125,9 +126,9 @@ class MultiPopulationGA(Algorithm):
 
     def _setup(self, problem, **kwargs):
         if self.weights is not None and self.weights.size != problem.n_obj:
-            raise ValueError(f"weights has {self.weights.size} entries, the problem has n_obj = {problem.n_obj}")
+            raise UsageError(f"weights has {self.weights.size} entries, the problem has n_obj = {problem.n_obj}")
         if isinstance(self.sampling, BinaryRandomSampling) and problem.vtype not in (bool, np.bool_):
-            raise ValueError(
+            raise UsageError(
                 f"sampling=BinaryRandomSampling() needs a binary problem (vtype=bool), got vtype={problem.vtype!r}; "
                 "wrap a real-valued problem as GrayCodedProblem(problem, n_bits) or pass operators for its variables"
             )
@@ -135,7 +136,7 @@ class MultiPopulationGA(Algorithm):
     def _initialize_infill(self):
         pop = self.initialization.do(self.problem, self.pop_size, algorithm=self, random_state=self.random_state)
         if len(pop) != self.pop_size:
-            raise ValueError(
+            raise UsageError(
                 f"sampling gave {len(pop)} individuals, n_subpopulations * subpopulation_size is {self.pop_size}"
             )
         pop.set("subpopulation", np.repeat(np.arange(self.n_subpopulations), self.subpopulation_size))
@@ -198,10 +199,10 @@ class MultiPopulationGA(Algorithm):
 def _labels(infills) -> np.ndarray:
     labels = infills.get("subpopulation")
     if any(label is None for label in labels):
-        raise ValueError('tell() needs the individuals ask() returned: each carries its "subpopulation"')
+        raise UsageError('tell() needs the individuals ask() returned: each carries its "subpopulation"')
     return labels.astype(int)
 
 
 def _check_count(name, value, minimum):
     if int(value) != value or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value}")
+        raise UsageError(f"{name} must be an integer >= {minimum}, got {value}")

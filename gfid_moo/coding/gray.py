@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from gfid_moo.errors import UsageError
+
 
 class GrayCodec:
     """Maps real genes in [lower, upper] to `n_bits` Gray-coded bits each and back.
@@ -17,9 +19,9 @@ class GrayCodec:
         self.lower, self.upper = np.broadcast_arrays(self.lower, self.upper)
         self.n_bits = int(n_bits)
         if not 1 <= self.n_bits <= 52:
-            raise ValueError(f"n_bits must be in [1, 52], got {n_bits}")
+            raise UsageError(f"n_bits must be in [1, 52], got {n_bits}")
         if not np.all(np.isfinite(self.lower) & np.isfinite(self.upper)) or np.any(self.upper < self.lower):
-            raise ValueError("GrayCodec needs finite bounds with lower <= upper for every gene")
+            raise UsageError("GrayCodec needs finite bounds with lower <= upper for every gene")
         self._weights = 2.0 ** np.arange(self.n_bits - 1, -1, -1)
 
     @property
@@ -38,7 +40,7 @@ class GrayCodec:
         """Bits (..., n_genes * n_bits) -> genes (..., n_genes)."""
         bits = np.asarray(bits, dtype=bool)
         if bits.shape[-1] != self.n_var:
-            raise ValueError(f"expected {self.n_var} bits per chromosome, got {bits.shape[-1]}")
+            raise UsageError(f"expected {self.n_var} bits per chromosome, got {bits.shape[-1]}")
         gray = bits.reshape(bits.shape[:-1] + (self.n_genes, self.n_bits))
         binary = np.bitwise_xor.accumulate(gray, axis=-1)
         integers = binary @ self._weights

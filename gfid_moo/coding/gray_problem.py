@@ -5,6 +5,7 @@ import numpy as np
 from pymoo.core.problem import Problem
 
 from gfid_moo.coding.gray import GrayCodec
+from gfid_moo.errors import UsageError
 
 
 def unwrapped(problem: Problem) -> Problem:
@@ -23,7 +24,7 @@ class GrayCodedProblem(Problem):
         if not isinstance(problem, Problem):
             raise TypeError(f"problem must be a pymoo Problem, got {type(problem).__name__}")
         if not problem.has_bounds() or isinstance(problem.xl, dict):
-            raise ValueError("problem must have array bounds xl and xu to be Gray coded")
+            raise UsageError("problem must have array bounds xl and xu to be Gray coded")
         self.problem = problem
         self.codec = GrayCodec(problem.xl, problem.xu, n_bits)
         super().__init__(

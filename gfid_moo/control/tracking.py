@@ -24,6 +24,7 @@ from gfid_moo.data.simulation import (DEFAULT_BANDWIDTH_RAD_S, NOISE_STREAM, TES
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel
 from gfid_moo.robots import robot_identity
 from gfid_moo.robots.robot import Robot
+from gfid_moo.errors import GfidMooError
 
 CONTROL_RATE_HZ = 1000.0
 PATH_KINDS = ("test", "fourier")
@@ -35,7 +36,7 @@ FLOATS_PER_STEP, FLOATS_PER_STEP_JOINT = 48, 16
 Feedforward = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]  # (q, dq, ddq) (K, p) -> tau (K, p)
 
 
-class ControlError(ValueError):
+class ControlError(GfidMooError, ValueError):
     """A control experiment that cannot run as asked (e.g. a model of another joint count)."""
 
 

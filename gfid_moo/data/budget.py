@@ -10,6 +10,8 @@ from __future__ import annotations
 import os
 import resource
 
+from gfid_moo.errors import UsageError
+
 BUDGET_FRACTION = 0.5
 GIB = 2 ** 30
 
@@ -24,7 +26,7 @@ def memory_budget_bytes() -> float:
     return BUDGET_FRACTION * min(limits)
 
 
-def check_memory(n_bytes: float, request: str, error=ValueError) -> None:
+def check_memory(n_bytes: float, request: str, error=UsageError) -> None:
     """Raise `error` naming `request` (the setting and the size it sets) if n_bytes exceed the budget."""
     budget = memory_budget_bytes()
     if n_bytes > budget:

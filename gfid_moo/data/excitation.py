@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gfid_moo.errors import UsageError
+
 DEFAULT_MAX_FREQUENCY_HZ = 1.0
 DEFAULT_SPECTRUM_EXPONENT = 1.0
 DEFAULT_MARGIN = 0.05
@@ -55,9 +57,9 @@ class FourierPath:
         sin_coef = np.array(self.sin_coef, dtype=float)
         cos_coef = np.array(self.cos_coef, dtype=float)
         if not (np.isfinite(self.period_s) and self.period_s > 0):
-            raise ValueError(f"period_s must be a positive number, got {self.period_s!r}")
+            raise UsageError(f"period_s must be a positive number, got {self.period_s!r}")
         if sin_coef.ndim != 2 or sin_coef.shape != cos_coef.shape or sin_coef.shape[0] != len(offset):
-            raise ValueError(
+            raise UsageError(
                 f"sin_coef and cos_coef must both have shape (p, L) with p = len(offset) = {len(offset)}, "
                 f"got {sin_coef.shape} and {cos_coef.shape}"
             )
@@ -125,14 +127,14 @@ class FourierPath:
 def _check_limits(q_lower, q_upper, dq_max):
     q_lower, q_upper, dq_max = (np.array(v, dtype=float).reshape(-1) for v in (q_lower, q_upper, dq_max))
     if not (q_lower.shape == q_upper.shape == dq_max.shape):
-        raise ValueError(
+        raise UsageError(
             f"q_lower, q_upper and dq_max must have the same shape (p,), got {q_lower.shape}, "
             f"{q_upper.shape}, {dq_max.shape}"
         )
     if np.any(~np.isfinite(q_lower)) or np.any(~np.isfinite(q_upper)) or np.any(q_upper <= q_lower):
-        raise ValueError(f"need finite q_lower < q_upper, got {q_lower} and {q_upper}")
+        raise UsageError(f"need finite q_lower < q_upper, got {q_lower} and {q_upper}")
     if np.any(~(dq_max > 0)) or np.any(~np.isfinite(dq_max)):
-        raise ValueError(f"dq_max must be finite and > 0, got {dq_max}")
+        raise UsageError(f"dq_max must be finite and > 0, got {dq_max}")
     return q_lower, q_upper, dq_max
 
 
@@ -152,15 +154,15 @@ def random_fourier_path(
         raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     q_lower, q_upper, dq_max = _check_limits(q_lower, q_upper, dq_max)
     if not (np.isfinite(period_s) and period_s > 0):
-        raise ValueError(f"period_s must be > 0, got {period_s!r}")
+        raise UsageError(f"period_s must be > 0, got {period_s!r}")
     if not (max_frequency_hz > 0):
-        raise ValueError(f"max_frequency_hz must be > 0, got {max_frequency_hz!r}")
+        raise UsageError(f"max_frequency_hz must be > 0, got {max_frequency_hz!r}")
     if not (0 <= margin < 0.5):
-        raise ValueError(f"margin must be in [0, 0.5), got {margin!r}")
+        raise UsageError(f"margin must be in [0, 0.5), got {margin!r}")
     p = len(q_lower)
     parity = ("all",) * p if parity is None else tuple(parity)
     if len(parity) != p or any(v not in PARITY_KEEPS for v in parity):
-        raise ValueError(f"parity must give one of {tuple(PARITY_KEEPS)} for each of the {p} joints, got {parity!r}")
+        raise UsageError(f"parity must give one of {tuple(PARITY_KEEPS)} for each of the {p} joints, got {parity!r}")
     n_harmonics = max(2 if "even" in parity else 1, int(np.floor(max_frequency_hz * period_s + 1e-9)))
     l = np.arange(1, n_harmonics + 1)
     weight = l.astype(float) ** -float(spectrum_exponent)

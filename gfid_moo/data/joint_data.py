@@ -5,8 +5,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from gfid_moo.errors import GfidMooError
 
-class DataError(ValueError):
+
+class DataError(GfidMooError, ValueError):
     """Input data that cannot be used, with a message naming what is wrong."""
 
 

@@ -47,6 +47,7 @@ from gfid_moo.data.derivatives import DEFAULT_ORDER, DEFAULT_WINDOW, filter_and_
 from gfid_moo.data.excitation import FourierPath, excitation_path
 from gfid_moo.data.joint_data import DataError, JointData, RawLog
 from gfid_moo.robots.robot import Robot
+from gfid_moo.errors import UsageError
 
 TRAINING_STREAM = 0  # SeedSequence keys: the training and test paths never coincide
 TEST_STREAM = 1
@@ -92,7 +93,7 @@ class NoiseModel:
                 continue
             value = np.asarray(raw, dtype=float)
             if value.ndim > 1 or np.any(~np.isfinite(value)) or np.any(value < 0):
-                raise ValueError(f"NoiseModel.{name} must be None, a finite scalar or (p,) sequence >= 0, got {raw!r}")
+                raise UsageError(f"NoiseModel.{name} must be None, a finite scalar or (p,) sequence >= 0, got {raw!r}")
             object.__setattr__(self, name, tuple(float(v) for v in value) if value.ndim == 1 else float(value))
 
     @classmethod
@@ -115,7 +116,7 @@ class NoiseModel:
             else:
                 value = np.asarray(raw, dtype=float)
                 if value.ndim == 1 and value.shape != (p,):
-                    raise ValueError(f"NoiseModel.{name} has {len(value)} values for a {p}-joint robot")
+                    raise UsageError(f"NoiseModel.{name} has {len(value)} values for a {p}-joint robot")
             out.append(np.broadcast_to(value, (p,)).astype(float))
         return out[0], out[1], out[2]
 
@@ -136,7 +137,7 @@ def pid_gains(robot: Robot, q_samples, bandwidth_rad_s: float = DEFAULT_BANDWIDT
     so m s^3 + kd s^2 + kp s + ki = m (s + w)^3 for a decoupled joint.
     """
     if not (bandwidth_rad_s > 0):
-        raise ValueError(f"bandwidth_rad_s must be > 0, got {bandwidth_rad_s!r}")
+        raise UsageError(f"bandwidth_rad_s must be > 0, got {bandwidth_rad_s!r}")
     data = robot.model.createData()
     configurations = robot.configuration(np.atleast_2d(q_samples))
     m = np.mean([np.diag(pin.crba(robot.model, data, c)) for c in configurations], axis=0)
@@ -146,13 +147,13 @@ def pid_gains(robot: Robot, q_samples, bandwidth_rad_s: float = DEFAULT_BANDWIDT
 
 def _control_ratio(dt_s: float, control_rate_hz: float) -> int:
     if not (np.isfinite(dt_s) and dt_s > 0):
-        raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
+        raise UsageError(f"dt_s must be > 0, got {dt_s!r}")
     if not (np.isfinite(control_rate_hz) and control_rate_hz > 0):
-        raise ValueError(f"control_rate_hz must be > 0, got {control_rate_hz!r}")
+        raise UsageError(f"control_rate_hz must be > 0, got {control_rate_hz!r}")
     ratio = dt_s * control_rate_hz
     r = int(round(ratio))
     if r < 1 or abs(ratio - r) > 1e-9 * ratio:
-        raise ValueError(
+        raise UsageError(
             f"dt_s * control_rate_hz must be a whole number >= 1 (control steps per logged sample), "
             f"got {dt_s} s * {control_rate_hz} Hz = {ratio}"
         )
@@ -166,7 +167,7 @@ def _check_robot(robot) -> None:
 
 def _check_samples(n_samples, minimum: int) -> int:
     if isinstance(n_samples, bool) or int(n_samples) != n_samples or n_samples < minimum:
-        raise ValueError(f"n_samples must be an integer >= {minimum}, got {n_samples!r}")
+        raise UsageError(f"n_samples must be an integer >= {minimum}, got {n_samples!r}")
     return int(n_samples)
 
 
@@ -291,7 +292,7 @@ def _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, band
     if path is None:
         path = excitation_path(robot, duration_s, np.random.default_rng(path_seed))
     elif not isinstance(path, FourierPath) or path.n_joints != p:
-        raise ValueError(f"path must be a FourierPath for {p} joints, got {path!r}")
+        raise UsageError(f"path must be a FourierPath for {p} joints, got {path!r}")
     h_s = 1.0 / control_rate_hz
     n_steps = n_samples * ratio
     n_warmup = 0 if start_transient else int(np.ceil(WARMUP_S / dt_s)) * ratio
@@ -319,7 +320,7 @@ def _check_friction_step(robot: Robot, gains: PIDGains, bandwidth_rad_s: float, 
     if np.any(ratio > 1):
         j = int(np.argmax(ratio))
         needed = h_s * (robot.coulomb[j] + robot.stribeck[j]) / inertia[j]
-        raise ValueError(
+        raise UsageError(
             f"robot {robot.name!r} joint {j + 1}: Coulomb + Stribeck friction {robot.coulomb[j] + robot.stribeck[j]:.4g} "
             f"over friction_eps {robot.friction_eps[j]:.4g} is too steep for the {1 / h_s:g} Hz integrator "
             f"(mean inertia {inertia[j]:.4g}): give friction_eps >= {needed:.4g}")
@@ -396,9 +397,9 @@ def simulate_log(
     the rows are simulate_pid's measurements before its filter.
     """
     if not (np.isfinite(jitter_s) and 0 <= jitter_s < dt_s):
-        raise ValueError(f"jitter_s must be in [0, dt_s = {dt_s}) s so that t increases, got {jitter_s!r}")
+        raise UsageError(f"jitter_s must be in [0, dt_s = {dt_s}) s so that t increases, got {jitter_s!r}")
     if not (np.isfinite(stale_fraction) and 0 <= stale_fraction < 1):
-        raise ValueError(f"stale_fraction must be in [0, 1), got {stale_fraction!r}")
+        raise UsageError(f"stale_fraction must be in [0, 1), got {stale_fraction!r}")
     run = _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, bandwidth_rad_s, path,
                   start_transient)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), LOG_STREAM]))
@@ -480,7 +481,7 @@ def random_test_path(robot: Robot, n_samples: int = 10_000, seed: int = 1, dt_s:
     _check_robot(robot)
     n_samples = _check_samples(n_samples, 1)
     if not (np.isfinite(dt_s) and dt_s > 0):
-        raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
+        raise UsageError(f"dt_s must be > 0, got {dt_s!r}")
     check_memory(8 * robot.n_joints * FLOATS_PER_SAMPLE * n_samples,
                  f"samples = {n_samples} (a test path of {robot.n_joints} joints)")
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), TEST_STREAM]))

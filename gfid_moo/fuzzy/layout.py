@@ -7,6 +7,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from gfid_moo.errors import UsageError
+
 
 class GeneSlices(NamedTuple):
     """Column ranges of one chromosome; see `TSKLayout` for the order inside each range."""
@@ -24,7 +26,7 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 def _interval(name: str, value) -> tuple[float, float]:
     lo, hi = (float(v) for v in value)
     if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-        raise ValueError(f"{name} must be a finite interval (lower, upper) with lower < upper, got {value!r}")
+        raise UsageError(f"{name} must be a finite interval (lower, upper) with lower < upper, got {value!r}")
     return lo, hi
 
 
@@ -66,27 +68,27 @@ class TSKLayout:
         try:
             n_mfs = tuple(int(k) for k in self.n_mfs)
         except TypeError:
-            raise ValueError(f"n_mfs must be a sequence of ints (k_1, .., k_n), got {self.n_mfs!r}") from None
+            raise UsageError(f"n_mfs must be a sequence of ints (k_1, .., k_n), got {self.n_mfs!r}") from None
         if len(n_mfs) == 0 or min(n_mfs) < 1 or any(int(k) != k for k in self.n_mfs):
-            raise ValueError(f"n_mfs must hold at least one int, each >= 1, got {self.n_mfs!r}")
+            raise UsageError(f"n_mfs must hold at least one int, each >= 1, got {self.n_mfs!r}")
         n = len(n_mfs)
         lower = np.array(self.input_lower, dtype=float).reshape(-1)
         upper = np.array(self.input_upper, dtype=float).reshape(-1)
         for name, arr in (("input_lower", lower), ("input_upper", upper)):
             if arr.shape != (n,):
-                raise ValueError(f"{name} must have shape ({n},) to match n_mfs, got {arr.shape}")
+                raise UsageError(f"{name} must have shape ({n},) to match n_mfs, got {arr.shape}")
             if not np.all(np.isfinite(arr)):
-                raise ValueError(f"{name} must be finite, got {arr}")
+                raise UsageError(f"{name} must be finite, got {arr}")
         if np.any(upper <= lower):
-            raise ValueError(f"input_upper must exceed input_lower on every input, got {lower} and {upper}")
+            raise UsageError(f"input_upper must exceed input_lower on every input, got {lower} and {upper}")
         smin, smax = _interval("(spread_min_frac, spread_max_frac)", (self.spread_min_frac, self.spread_max_frac))
         if smin <= 0:
-            raise ValueError(f"spread_min_frac must be > 0, got {smin}")
+            raise UsageError(f"spread_min_frac must be > 0, got {smin}")
         scale = np.array(self.consequent_scale, dtype=float)
         if scale.ndim == 0:
             scale = np.full(n + 1, float(scale))
         if scale.shape != (n + 1,) or not np.all(np.isfinite(scale)) or np.any(scale <= 0):
-            raise ValueError(
+            raise UsageError(
                 f"consequent_scale must be a positive scalar or have shape ({n + 1},) "
                 f"(bias, x_1..x_n), got {np.shape(self.consequent_scale)} {self.consequent_scale!r}"
             )
@@ -98,7 +100,7 @@ class TSKLayout:
         set_(self, "spread_max_frac", smax)
         switch = _interval("switch_bounds", self.switch_bounds)
         if not switch[0] <= 0 < switch[1]:
-            raise ValueError(f"switch_bounds must contain off (<= 0) and on (> 0) values, got {switch}")
+            raise UsageError(f"switch_bounds must contain off (<= 0) and on (> 0) values, got {switch}")
         set_(self, "switch_bounds", switch)
         set_(self, "weight_bounds", _interval("weight_bounds", self.weight_bounds))
         set_(self, "consequent_bounds", _interval("consequent_bounds", self.consequent_bounds))

@@ -9,6 +9,8 @@ import numpy as np
 
 from .layout import TSKLayout
 
+from gfid_moo.errors import UsageError
+
 
 class StructureCounts(NamedTuple):
     """Per individual (N,) ints: on MFs, active rules, relevant inputs (NofMFs, NofRules of eq. (10))."""
@@ -21,9 +23,9 @@ class StructureCounts(NamedTuple):
 def _array(name, value, shape, dtype=float) -> np.ndarray:
     a = np.array(value, dtype=dtype)
     if a.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+        raise UsageError(f"{name} must have shape {shape}, got {a.shape}")
     if dtype is float and not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite (no NaN or inf)")
+        raise UsageError(f"{name} must be finite (no NaN or inf)")
     return a
 
 
@@ -61,20 +63,20 @@ class TSKPopulation:
             raise TypeError(f"layout must be a TSKLayout, got {type(lay).__name__}")
         rule_weight = np.array(self.rule_weight, dtype=float)
         if rule_weight.ndim != 2:
-            raise ValueError(f"rule_weight must have shape (N, {lay.n_rules}), got {rule_weight.shape}")
+            raise UsageError(f"rule_weight must have shape (N, {lay.n_rules}), got {rule_weight.shape}")
         n_ind = rule_weight.shape[0]
         mf_shape = (n_ind, lay.n_inputs, lay.kmax)
         rule_weight = _array("rule_weight", rule_weight, (n_ind, lay.n_rules))
         if np.any((rule_weight < 0) | (rule_weight > 1)):
-            raise ValueError("rule_weight must lie in [0, 1] (decode clips the weight genes)")
+            raise UsageError("rule_weight must lie in [0, 1] (decode clips the weight genes)")
         mask = lay.mf_mask[None]
         centres = np.where(mask, _array("centres", self.centres, mf_shape), 0.0)
         spreads = np.where(mask, _array("spreads", self.spreads, mf_shape), 1.0)
         if np.any(spreads <= 0):
-            raise ValueError("spreads must be > 0 on every existing MF")
+            raise UsageError("spreads must be > 0 on every existing MF")
         mf_on = np.array(self.mf_on)
         if mf_on.dtype != bool:
-            raise ValueError(f"mf_on must be a bool array, got dtype {mf_on.dtype}")
+            raise UsageError(f"mf_on must be a bool array, got dtype {mf_on.dtype}")
         mf_on = _array("mf_on", mf_on, mf_shape, dtype=bool) & mask
         fields = dict(centres=centres, spreads=spreads, mf_on=mf_on, rule_weight=rule_weight)
         if self.consequents is not None:
@@ -151,9 +153,9 @@ def _check_genes(layout: TSKLayout, genes, n_cols: int, what: str) -> np.ndarray
     if g.ndim == 1:
         g = g[None]
     if g.ndim != 2 or g.shape[1] != n_cols:
-        raise ValueError(f"genes must have shape (N, {n_cols}) ({what} of layout {layout.n_mfs}), got {np.shape(genes)}")
+        raise UsageError(f"genes must have shape (N, {n_cols}) ({what} of layout {layout.n_mfs}), got {np.shape(genes)}")
     if not np.all(np.isfinite(g)):
-        raise ValueError("genes must be finite (no NaN or inf)")
+        raise UsageError("genes must be finite (no NaN or inf)")
     return g
 
 
@@ -162,7 +164,7 @@ def _decode_premise(layout: TSKLayout, g: np.ndarray) -> dict:
     mf = g[:, sl.mfs].reshape(len(g), layout.max_n_mfs, 3)[:, layout.mf_flat_index]  # (N, n, kmax, 3)
     spreads = mf[..., 1]
     if np.any(spreads[:, layout.mf_mask] <= 0):
-        raise ValueError("spread genes must be > 0 (see layout.gene_bounds())")
+        raise UsageError("spread genes must be > 0 (see layout.gene_bounds())")
     return dict(
         centres=mf[..., 0],
         spreads=np.where(layout.mf_mask, spreads, 1.0),

@@ -16,6 +16,8 @@ import numpy as np
 
 from .population import TSKPopulation
 
+from gfid_moo.errors import UsageError
+
 _OFF = -1e300  # log(omega w) of an inactive rule: finite, exp of -inf is slow
 _LOG_MU_MIN = -1e250  # keeps sum_i log mu finite and far above _OFF for any finite x
 _LOG_TINY = -700.0  # exp() floor above the subnormal range (underflow is slow); exp(-700) ~ 1e-304
@@ -49,9 +51,9 @@ def _check(pop, x) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     n = pop.layout.n_inputs
     if a.ndim != 2 or a.shape[1] != n:
-        raise ValueError(f"x must have shape (K, {n}) (samples by inputs), got {np.shape(x)}")
+        raise UsageError(f"x must have shape (K, {n}) (samples by inputs), got {np.shape(x)}")
     if not np.all(np.isfinite(a)):
-        raise ValueError("x must be finite (no NaN or inf)")
+        raise UsageError("x must be finite (no NaN or inf)")
     return a
 
 
@@ -120,7 +122,7 @@ def evaluate(pop: TSKPopulation, x, gradient: bool = True) -> TSKOutput:
     """f (N, K), df/dx (N, K, n) and is_constant (N,); constant FLSs give f = 0, df/dx = 0."""
     x = _check(pop, x)
     if pop.consequents is None:
-        raise ValueError("evaluate needs pop.consequents; use consequent_basis or pop.with_consequents")
+        raise UsageError("evaluate needs pop.consequents; use consequent_basis or pop.with_consequents")
     lay = pop.layout
     prem = _premise(pop, x, gradient)
     cons = pop.consequents  # (N, M, n + 1)

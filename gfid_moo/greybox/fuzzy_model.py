@@ -16,6 +16,7 @@ from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.fuzzy import TSKLayout, TSKPopulation, evaluate, normalised_strengths
 from gfid_moo.greybox.regressor import gradient_multipliers, multipliers
 from gfid_moo.greybox.structure import CONSTANT_KINDS, GreyBoxStructure
+from gfid_moo.errors import UsageError
 
 CHUNK_SAMPLES = 4096
 VELOCITY_KNEE = 0.05  # of the largest |dq|: below it the velocity scale is linear, above logarithmic
@@ -42,28 +43,28 @@ class FuzzyGreyBoxLayout:
         n_candidates = len(self.candidates)
         scale = np.ones(n_candidates) if self.output_scale is None else np.asarray(self.output_scale, float)
         if scale.shape != (n_candidates,):
-            raise ValueError(f"output_scale must have shape ({n_candidates},), got {scale.shape}")
+            raise UsageError(f"output_scale must have shape ({n_candidates},), got {scale.shape}")
         object.__setattr__(self, "output_scale", scale)
         if self.tsk.n_inputs != len(self.input_joints):
-            raise ValueError(f"the TSK layout has {self.tsk.n_inputs} inputs, input_joints {len(self.input_joints)}")
+            raise UsageError(f"the TSK layout has {self.tsk.n_inputs} inputs, input_joints {len(self.input_joints)}")
         for u in self.candidates:
             if self.structure.unknowns[u].kind in CONSTANT_KINDS:
-                raise ValueError(f"{self.structure.names[u]}: friction and base parameters are constants "
+                raise UsageError(f"{self.structure.names[u]}: friction and base parameters are constants "
                                  "(eq. 2), not FLSs")
         if self.candidate_inputs is None:
             return
         p = self.structure.n_joints
         if len(self.candidate_inputs) != n_candidates or any(len(i) != self.tsk.n_inputs for i in self.candidate_inputs):
-            raise ValueError(f"candidate_inputs must give {self.tsk.n_inputs} inputs for each of {n_candidates} "
+            raise UsageError(f"candidate_inputs must give {self.tsk.n_inputs} inputs for each of {n_candidates} "
                              "candidates")
         uses_dq = any(j >= p for inputs in self.candidate_inputs for j in inputs)
         if uses_dq and (self.dq_lower is None or self.dq_upper is None):
-            raise ValueError("velocity inputs need dq_lower and dq_upper")
+            raise UsageError("velocity inputs need dq_lower and dq_upper")
         not_offsets = [n for c, n in enumerate(self.candidate_names)
                        if any(j >= p for j in self.candidate_inputs[c])
                        and self.structure.unknowns[self.candidates[c]].kind != "gravity"]
         if not_offsets:
-            raise ValueError(f"{not_offsets}: only offsets D_i may depend on joint velocities (H(q) may not)")
+            raise UsageError(f"{not_offsets}: only offsets D_i may depend on joint velocities (H(q) may not)")
 
     @property
     def candidate_names(self) -> list[str]:
@@ -500,9 +501,9 @@ class FuzzyGreyBoxModel:
     def __post_init__(self):
         n_c = len(self.layout.candidates)
         if self.constants.shape != (self.layout.structure.n_unknowns,):
-            raise ValueError(f"constants must have shape ({self.layout.structure.n_unknowns},)")
+            raise UsageError(f"constants must have shape ({self.layout.structure.n_unknowns},)")
         if len(self.fls) != n_c or self.fls_on.shape != (n_c,) or self.fls.consequents is None:
-            raise ValueError(f"a model needs {n_c} FLSs with consequents and fls_on of shape ({n_c},)")
+            raise UsageError(f"a model needs {n_c} FLSs with consequents and fls_on of shape ({n_c},)")
         object.__setattr__(self, "fls_on", self.fls_on & ~self.fls.is_constant)
 
     def predict(self, data: JointData, chunk_samples: int = CHUNK_SAMPLES) -> np.ndarray:

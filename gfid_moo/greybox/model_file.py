@@ -11,13 +11,14 @@ from gfid_moo.fuzzy import TSKLayout, TSKPopulation
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel
 from gfid_moo.greybox.rigid_body import RigidBody, embedded_spec, urdf_digest
 from gfid_moo.greybox.structure import GreyBoxStructure, StructureError
+from gfid_moo.errors import GfidMooError, UsageError
 
 MAX_MFS = 9  # per input, as problem files allow (gfid_moo.problems.definition.MAX_MFS)
 
 FORMAT = "gfid_moo.fuzzy_greybox_model/1"
 
 
-class ModelFileError(ValueError):
+class ModelFileError(GfidMooError, ValueError):
     """A model file that is corrupt, incomplete or does not fit the data it is used with."""
 
 
@@ -28,12 +29,12 @@ def constant_model(structure: GreyBoxStructure, constants, q_lower, q_upper) -> 
     """
     constants = np.asarray(constants, dtype=float)
     if constants.shape != (structure.n_unknowns,):
-        raise ValueError(f"constants must have shape ({structure.n_unknowns},) for {structure.label!r}, "
+        raise UsageError(f"constants must have shape ({structure.n_unknowns},) for {structure.label!r}, "
                          f"got {constants.shape}")
     # The model needs one FLS candidate (switched off): the first unknown that may be one.
     candidates = [structure.index(name) for name in structure.fls_candidates][:1]
     if not candidates:
-        raise ValueError(f"structure {structure.label!r} has only friction and base-parameter unknowns; "
+        raise UsageError(f"structure {structure.label!r} has only friction and base-parameter unknowns; "
                          "no model file for it")
     q_lower = np.asarray(q_lower, dtype=float)
     q_upper = np.asarray(q_upper, dtype=float)

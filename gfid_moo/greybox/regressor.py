@@ -6,6 +6,7 @@ import numpy as np
 from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.greybox.rigid_body import joint_multiplier
 from gfid_moo.greybox.structure import GreyBoxStructure
+from gfid_moo.errors import UsageError
 
 
 def multipliers(structure: GreyBoxStructure, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
@@ -72,5 +73,5 @@ def torques(structure: GreyBoxStructure, data: JointData, x) -> np.ndarray:
     """tau (K, p) of the constant model x of eq. (5)."""
     x = np.asarray(x, dtype=float)
     if x.shape != (structure.n_unknowns,):
-        raise ValueError(f"x must have shape ({structure.n_unknowns},) for {structure.label!r}, got {x.shape}")
+        raise UsageError(f"x must have shape ({structure.n_unknowns},) for {structure.label!r}, got {x.shape}")
     return regressor_blocks(structure, data) @ x

@@ -20,6 +20,7 @@ from gfid_moo.robots import load_robot
 from gfid_moo.robots.urdf import robot_from_urdf, urdf_source
 from gfid_moo.robots.regressor import rigid_body_column_names, rigid_body_parameters, rigid_body_regressor
 from gfid_moo.robots.robot import Robot
+from gfid_moo.errors import UsageError
 
 BASE_SAMPLES = 400
 BASE_RANK_RTOL = 1e-8
@@ -106,7 +107,7 @@ def joint_multiplier(kind: str, dq_i: np.ndarray) -> np.ndarray:
         return np.sign(dq_i)
     if kind == "friction":
         return dq_i
-    raise ValueError(f"{kind!r} is not a per-joint term")
+    raise UsageError(f"{kind!r} is not a per-joint term")
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,7 @@ import numpy as np
 
 from gfid_moo.greybox.rigid_body import RigidBody, independent_columns, joint_multiplier
 from gfid_moo.toml_file import read_toml
+from gfid_moo.errors import GfidMooError
 
 KINDS = ("inertia", "velocity", "gravity", "friction", "coulomb", "rigid_body")
 CONSTANT_KINDS = ("friction", "coulomb", "rigid_body")  # never an FLS
@@ -33,7 +34,7 @@ VELOCITY_TERMS = ("independent", "christoffel")
 DEFAULT_STRUCTURE = "generic_lagrangian"
 
 
-class StructureError(ValueError):
+class StructureError(GfidMooError, ValueError):
     """A grey-box structure definition that is inconsistent or cannot be parsed."""
 
 

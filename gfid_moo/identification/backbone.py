@@ -27,6 +27,8 @@ from gfid_moo.identification.consistent import (
 from gfid_moo.identification.least_squares import ConstantModel
 from gfid_moo.identification.least_squares import joint_weights as torque_weights
 from gfid_moo.robots.inertia import N_INERTIAL, is_consistent, nearest_consistent, pseudo_inertia
+from gfid_moo.robots.regressor import rigid_body_column_names, rigid_body_parameters
+from gfid_moo.errors import UsageError
 
 CHUNK_SAMPLES = 4096
 MASS_FLOOR = 1e-3  # of the heaviest body: a massless URDF body's prior mass
@@ -64,7 +66,7 @@ def _joint_scales(spec: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 @lru_cache(maxsize=8)
 def _prior_of(spec: str, names: tuple[str, ...], kinds: tuple[str, ...], joints: tuple[int, ...]):
     robot = backbone_robot(spec)
-    physical = np.asarray(robot_parameters(spec), dtype=float)
+    physical = rigid_body_parameters(robot)
     nb = robot.model.njoints - 1
     inertial = physical[:N_INERTIAL * nb].reshape(nb, N_INERTIAL).copy()
     mass_floor = MASS_FLOOR * max(inertial[:, 0].max(), 1e-12)
@@ -84,21 +86,9 @@ def _prior_of(spec: str, names: tuple[str, ...], kinds: tuple[str, ...], joints:
         values.append(0.0)
         scales.append(tau_scale[j] / dq_max[j] if kind == "friction" else tau_scale[j])
         positive.append(kind in ("friction", "coulomb"))
-    physical_names = tuple(_physical_names(spec))
+    physical_names = tuple(rigid_body_column_names(robot))
     prior = ConsistentPrior(inertial, np.array(values), np.array(scales), np.array(positive), physical_names + names)
     return prior, tuple(projected)
-
-
-def robot_parameters(spec: str) -> np.ndarray:
-    from gfid_moo.robots.regressor import rigid_body_parameters
-
-    return rigid_body_parameters(backbone_robot(spec))
-
-
-def _physical_names(spec: str) -> list[str]:
-    from gfid_moo.robots.regressor import rigid_body_column_names
-
-    return rigid_body_column_names(backbone_robot(spec))
 
 
 def physical_prior(structure: GreyBoxStructure) -> PhysicalPrior:
@@ -266,7 +256,7 @@ def fit_backbone(structure: GreyBoxStructure, data: JointData, *, joint_weights:
     """The consistent backbone of a rigid_body structure on `data`, gamma by leave-one-fold-out
     (default folds: blocked_folds of the data)."""
     if joint_weights not in JOINT_WEIGHTS:
-        raise ValueError(f"joint_weights must be one of {JOINT_WEIGHTS}, got {joint_weights!r}")
+        raise UsageError(f"joint_weights must be one of {JOINT_WEIGHTS}, got {joint_weights!r}")
     prior = physical_prior(structure)
     folds = blocked_folds(data) if folds is None else folds
     grams = accumulate(lambda chunk: physical_design(structure, prior, chunk), data, folds)

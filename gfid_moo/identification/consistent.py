@@ -24,6 +24,7 @@ from scipy.linalg import eigh
 
 from gfid_moo.data.joint_data import DataError
 from gfid_moo.robots.inertia import N_INERTIAL, PSEUDO_BASIS, pseudo_inertia
+from gfid_moo.errors import UsageError
 
 GAMMAS = np.logspace(-8, 1, 19)  # the regularisation strengths cross-validation chooses from
 BARRIER = 1e-9  # mu: keeps positive unknowns (armature, viscous and Coulomb friction) > 0
@@ -48,9 +49,9 @@ class ConsistentPrior:
     def __post_init__(self):
         m = len(self.other)
         if np.shape(self.inertial)[1:] != (N_INERTIAL,) or any(np.shape(a) != (m,) for a in (self.scale, self.positive)):
-            raise ValueError("a prior needs inertial (n_bodies, 10) and other, scale, positive of one length")
+            raise UsageError("a prior needs inertial (n_bodies, 10) and other, scale, positive of one length")
         if len(self.names) != self.n:
-            raise ValueError(f"a prior of {self.n} unknowns needs {self.n} names, got {len(self.names)}")
+            raise UsageError(f"a prior of {self.n} unknowns needs {self.n} names, got {len(self.names)}")
         eig = np.linalg.eigvalsh(pseudo_inertia(self.inertial))
         if (eig[:, 0] <= 0).any():
             bad = int(np.flatnonzero(eig[:, 0] <= 0)[0])
@@ -170,10 +171,10 @@ def solve_consistent(prior: ConsistentPrior, gram: np.ndarray, rhs: np.ndarray, 
     """The minimum of the module's objective (damped Newton from `start`, default the prior)."""
     n = prior.n
     if gram.shape != (n, n) or rhs.shape != (n,):
-        raise ValueError(f"normal equations of {n} unknowns need G ({n}, {n}) and g ({n},), "
+        raise UsageError(f"normal equations of {n} unknowns need G ({n}, {n}) and g ({n},), "
                          f"got {gram.shape} and {rhs.shape}")
     if not gamma > 0:
-        raise ValueError(f"the regularisation strength must be > 0, got {gamma}")
+        raise UsageError(f"the regularisation strength must be > 0, got {gamma}")
     objective = _Objective(prior, gram, rhs, gamma, ridge)
     theta = prior.start if start is None else np.array(start, dtype=float)
     value, grad, hess = objective(theta)

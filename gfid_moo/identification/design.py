@@ -11,6 +11,7 @@ from threadpoolctl import threadpool_limits
 
 from gfid_moo.identification.least_squares import column_rms
 from gfid_moo.identification.reduction import check_blocks
+from gfid_moo.errors import UsageError
 
 DEFAULT_RIDGE = 1e-8
 """Start matrix of the greedy D-optimal design: ridge * (mean diagonal of one block's Gram) * I."""
@@ -18,17 +19,17 @@ DEFAULT_RIDGE = 1e-8
 
 def _check_size(size, k):
     if not isinstance(size, (int, np.integer)) or isinstance(size, bool) or not 1 <= size <= k:
-        raise ValueError(f"size must be an integer in [1, K={k}], got {size!r}")
+        raise UsageError(f"size must be an integer in [1, K={k}], got {size!r}")
     return int(size)
 
 
 def random_subset(k: int, size: int, rng: np.random.Generator) -> np.ndarray:
     """`size` distinct block indices out of `k`, drawn uniformly by `rng`, sorted ascending."""
     if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
-        raise ValueError(f"K must be a positive integer, got {k!r}")
+        raise UsageError(f"K must be a positive integer, got {k!r}")
     size = _check_size(size, k)
     if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        raise UsageError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     return np.sort(rng.choice(int(k), size=size, replace=False)).astype(np.int64)
 
 
@@ -60,9 +61,9 @@ def greedy_d_optimal(blocks, size: int, scale_columns: bool = True, ridge: float
     k, p, n = blocks.shape
     size = _check_size(size, k)
     if not isinstance(scale_columns, (bool, np.bool_)):
-        raise ValueError(f"scale_columns must be True or False, got {scale_columns!r}")
+        raise UsageError(f"scale_columns must be True or False, got {scale_columns!r}")
     if not (np.isfinite(ridge) and ridge > 0):
-        raise ValueError(f"ridge must be a finite number > 0, got {ridge!r}")
+        raise UsageError(f"ridge must be a finite number > 0, got {ridge!r}")
     scale = column_rms(blocks) if scale_columns else np.ones(n)
     pairs = [(a, b) for a in range(p) for b in range(a, p)]
     with threadpool_limits(limits=1):

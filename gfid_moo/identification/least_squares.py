@@ -10,6 +10,7 @@ import pandas as pd
 from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.greybox.regressor import regressor_blocks
 from gfid_moo.greybox.structure import GreyBoxStructure
+from gfid_moo.errors import UsageError
 
 CHUNK_SAMPLES = 8192
 
@@ -139,7 +140,7 @@ def fit_constants(
     weights = np.ones(data.n_joints) if joint_weights is None else np.asarray(joint_weights, dtype=float)
     if weights.shape != (data.n_joints,) or not (np.isfinite(weights).all() and (weights >= 0).all()
                                                  and (weights > 0).any()):
-        raise ValueError(f"joint_weights must be {data.n_joints} numbers >= 0, not all 0, got {joint_weights!r}")
+        raise UsageError(f"joint_weights must be {data.n_joints} numbers >= 0, not all 0, got {joint_weights!r}")
     rows = np.broadcast_to(weights, data.tau.shape)
     if data.weight is not None:  # each equation's weight (robust weights): rows times its square root
         rows = rows * np.sqrt(data.weight)

@@ -34,6 +34,7 @@ from threadpoolctl import threadpool_limits
 
 from gfid_moo.identification.least_squares import column_rms
 from gfid_moo.identification.reduction_kernels import corrected_bounds, refine, stage1_bounds
+from gfid_moo.errors import UsageError
 
 DEFAULT_SN = 4.0
 """S_n of section 4 (the paper's 4)."""
@@ -104,21 +105,21 @@ def check_blocks(blocks, column_names: Sequence[str] | None = None, name: str = 
     """
     arr = np.asarray(blocks)
     if arr.ndim != 3:
-        raise ValueError(f"{name} must be a 3-D array (K samples, p joints, n unknowns), got shape {arr.shape}")
+        raise UsageError(f"{name} must be a 3-D array (K samples, p joints, n unknowns), got shape {arr.shape}")
     if arr.dtype.kind not in "fiu":
-        raise ValueError(f"{name} must hold real numbers, got dtype {arr.dtype}")
+        raise UsageError(f"{name} must hold real numbers, got dtype {arr.dtype}")
     arr = np.asarray(arr, dtype=np.float64)
     k, p, n = arr.shape
     if k == 0 or p == 0 or n == 0:
-        raise ValueError(f"{name} must not be empty, got shape {arr.shape}")
+        raise UsageError(f"{name} must not be empty, got shape {arr.shape}")
     if column_names is not None and len(column_names) != n:
-        raise ValueError(f"column_names must name the {n} columns of {name}, got {len(column_names)} names")
+        raise UsageError(f"column_names must name the {n} columns of {name}, got {len(column_names)} names")
     if k * p < n:
-        raise ValueError(f"{name} has K*p = {k}*{p} = {k * p} rows, fewer than its n = {n} columns")
+        raise UsageError(f"{name} has K*p = {k}*{p} = {k * p} rows, fewer than its n = {n} columns")
     bad = ~np.isfinite(arr)
     if bad.any():
         l, i, j = (int(v) for v in np.argwhere(bad)[0])
-        raise ValueError(f"{name} must be finite, found {arr[l, i, j]} at [{l}, {i}, {j}]")
+        raise UsageError(f"{name} must be finite, found {arr[l, i, j]} at [{l}, {i}, {j}]")
 
     def label(cols):
         cols = [int(c) for c in cols]
@@ -129,7 +130,7 @@ def check_blocks(blocks, column_names: Sequence[str] | None = None, name: str = 
     scale = column_rms(arr)
     zero = np.flatnonzero(scale == 0.0)
     if zero.size:
-        raise ValueError(f"{name}: {label(zero)} identically zero; the unknowns cannot be identified")
+        raise UsageError(f"{name}: {label(zero)} identically zero; the unknowns cannot be identified")
     flat = arr.reshape(k * p, n) / scale
     gram = flat.T @ flat
     lam, vec = np.linalg.eigh(gram)
@@ -137,7 +138,7 @@ def check_blocks(blocks, column_names: Sequence[str] | None = None, name: str = 
     if null.any():
         weights = np.abs(vec[:, null]).max(axis=1)
         cols = np.flatnonzero(weights > 0.05)
-        raise ValueError(
+        raise UsageError(
             f"{name}: the full regressor is rank deficient (rank {n - int(null.sum())} of {n}); "
             f"{label(cols)} are linearly dependent (collinear)"
         )
@@ -146,17 +147,17 @@ def check_blocks(blocks, column_names: Sequence[str] | None = None, name: str = 
 
 def _check_settings(k, sn, tol, max_blocks, method, scale_columns):
     if not isinstance(scale_columns, (bool, np.bool_)):
-        raise ValueError(f"scale_columns must be True or False, got {scale_columns!r}")
+        raise UsageError(f"scale_columns must be True or False, got {scale_columns!r}")
     if not (isinstance(sn, (int, float, np.integer, np.floating)) and np.isfinite(sn) and sn > 1):
-        raise ValueError(f"sn must be a finite number > 1 (a condition number bound), got {sn!r}")
+        raise UsageError(f"sn must be a finite number > 1 (a condition number bound), got {sn!r}")
     if not (isinstance(tol, (int, float, np.integer, np.floating)) and not np.isnan(tol) and tol >= 0):
-        raise ValueError(f"tol must be a number >= 0 (relative change of singular values), got {tol!r}")
+        raise UsageError(f"tol must be a number >= 0 (relative change of singular values), got {tol!r}")
     if method not in ("fast", "exact"):
-        raise ValueError(f"method must be 'fast' or 'exact', got {method!r}")
+        raise UsageError(f"method must be 'fast' or 'exact', got {method!r}")
     if max_blocks is None:
         return k
     if not isinstance(max_blocks, (int, np.integer)) or isinstance(max_blocks, bool) or not 1 <= max_blocks <= k:
-        raise ValueError(f"max_blocks must be None or an integer in [1, K={k}], got {max_blocks!r}")
+        raise UsageError(f"max_blocks must be None or an integer in [1, K={k}], got {max_blocks!r}")
     return int(max_blocks)
 
 
@@ -168,7 +169,7 @@ def _check_reachable(blocks_s, sn, column_names):
     cond = np.sqrt(lam[-1] / lam[0]) if lam[0] > _LAM_RTOL * lam[-1] else np.inf
     if cond >= sn:
         what = f"the {blocks_s.shape[2]} unknowns" if column_names is None else f"{len(column_names)} unknowns"
-        raise ValueError(f"the whole record's condition number (scaled columns) is {cond:.4g} >= S_n = {sn:g} for "
+        raise UsageError(f"the whole record's condition number (scaled columns) is {cond:.4g} >= S_n = {sn:g} for "
                          f"{what}: no selection can reach S_n; use S_n above {cond:.3g}, a structure with fewer "
                          "unknowns, or more exciting data")
 
@@ -177,7 +178,7 @@ def _check_threads(n_threads):
     if n_threads is None:
         return max(1, min(2, os.cpu_count() or 1))
     if not isinstance(n_threads, (int, np.integer)) or isinstance(n_threads, bool) or n_threads < 1:
-        raise ValueError(f"n_threads must be None or an integer >= 1, got {n_threads!r}")
+        raise UsageError(f"n_threads must be None or an integer >= 1, got {n_threads!r}")
     return int(n_threads)
 
 

@@ -5,6 +5,7 @@ import numpy as np
 from pymoo.core.population import Population
 
 from gfid_moo.operators.ordering import population_order, round_half_up
+from gfid_moo.errors import UsageError
 
 TOPOLOGIES = ("ring", "complete")
 
@@ -20,11 +21,11 @@ class Migration:
 
     def __init__(self, interval: int = 20, rate: float = 0.2, topology: str = "ring"):
         if int(interval) != interval or interval < 1:
-            raise ValueError(f"interval must be a positive integer (generations), got {interval}")
+            raise UsageError(f"interval must be a positive integer (generations), got {interval}")
         if not 0.0 <= rate <= 1.0:
-            raise ValueError(f"rate must be in [0, 1], got {rate}")
+            raise UsageError(f"rate must be in [0, 1], got {rate}")
         if topology not in TOPOLOGIES:
-            raise ValueError(f"topology must be one of {TOPOLOGIES}, got {topology!r}")
+            raise UsageError(f"topology must be one of {TOPOLOGIES}, got {topology!r}")
         self.interval = int(interval)
         self.rate = float(rate)
         self.topology = topology
@@ -42,7 +43,7 @@ class Migration:
         if n_sub < 2:
             return list(subpops)
         if self.topology == "complete" and random_state is None:
-            raise ValueError('topology "complete" draws immigrants at random: pass random_state (a numpy Generator)')
+            raise UsageError('topology "complete" draws immigrants at random: pass random_state (a numpy Generator)')
         orders = [population_order(sub) for sub in subpops]
         counts = [self.n_migrants(len(sub)) for sub in subpops]
         emigrants = [list(sub[order[:n]]) for sub, order, n in zip(subpops, orders, counts)]

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from gfid_moo.errors import UsageError
+
 
 def feasibility_order(objval, cv) -> np.ndarray:
     """Indices best first: feasible (cv <= 0) by ObjVal, then infeasible by cv, then ObjVal (NaN last).
@@ -13,7 +15,7 @@ def feasibility_order(objval, cv) -> np.ndarray:
     objval = np.asarray(objval, dtype=float).reshape(-1)
     cv = np.asarray(cv, dtype=float).reshape(-1)
     if objval.shape != cv.shape:
-        raise ValueError(f"objval and cv must have the same length, got {objval.size} and {cv.size}")
+        raise UsageError(f"objval and cv must have the same length, got {objval.size} and {cv.size}")
     violation = np.where(np.isnan(cv), np.inf, np.maximum(cv, 0.0))
     objval = np.where(np.isnan(objval), np.inf, objval)
     return np.lexsort((objval, violation))
@@ -25,7 +27,7 @@ def population_order(pop) -> np.ndarray:
         return np.zeros(0, dtype=int)
     objval = pop.get("objval")
     if any(v is None for v in objval):
-        raise ValueError('every individual needs an "objval" (set by the scalarisation) before it can be ordered')
+        raise UsageError('every individual needs an "objval" (set by the scalarisation) before it can be ordered')
     return feasibility_order(objval.astype(float), pop.get("CV")[:, 0])
 
 

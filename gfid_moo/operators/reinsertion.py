@@ -4,6 +4,7 @@ from __future__ import annotations
 from pymoo.core.population import Population
 
 from gfid_moo.operators.ordering import population_order, round_half_up
+from gfid_moo.errors import UsageError
 
 
 class FitnessReinsertion:
@@ -15,9 +16,9 @@ class FitnessReinsertion:
 
     def __init__(self, rate: float = 1.0, n_elite: int = 1):
         if not 0.0 <= rate <= 1.0:
-            raise ValueError(f"rate must be in [0, 1], got {rate}")
+            raise UsageError(f"rate must be in [0, 1], got {rate}")
         if int(n_elite) != n_elite or n_elite < 0:
-            raise ValueError(f"n_elite must be a non-negative integer, got {n_elite}")
+            raise UsageError(f"n_elite must be a non-negative integer, got {n_elite}")
         self.rate = float(rate)
         self.n_elite = int(n_elite)
 

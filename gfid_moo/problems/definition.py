@@ -30,6 +30,7 @@ from gfid_moo.problems.greybox_fuzzy import (
     CONSEQUENT_MODES, ENCODINGS, ERROR_ESTIMATES, ERROR_MEASURES, JOINT_WEIGHTS, MUTATIONS, GreyBoxFuzzyProblem,
 )
 from gfid_moo.toml_file import check_type, read_toml
+from gfid_moo.errors import GfidMooError
 
 FIT_SETS = ("sized", "reduced", "all")
 VALIDATION_METHODS = ("cv", "split")
@@ -38,7 +39,7 @@ LOG_DEFAULTS = {f.name: f.default for f in fields(LogOptions)}  # the [data] pre
 MAX_MFS = 9  # per input: the rule grid grows as the product over inputs
 
 
-class ProblemFileError(ValueError):
+class ProblemFileError(GfidMooError, ValueError):
     """A problem definition that cannot be used, naming the file and the key."""
 
 
@@ -253,8 +254,6 @@ class ProblemDefinition:
 
     def read_test(self, path, n_joints: int | None = None) -> JointData:
         """A test file prepared as the training files (without a test window)."""
-        from dataclasses import replace
-
         from gfid_moo.data.files import read_joint_data
 
         return read_joint_data(path, n_joints=n_joints, measured_torque=True,

@@ -16,6 +16,7 @@ from gfid_moo.identification.least_squares import joint_weights, relative_rms_er
 from gfid_moo.greybox.fuzzy_model import (
     FuzzyGreyBoxLayout, FuzzyGreyBoxModel, LeastSquaresFit, Workspace, floats_per_individual, predict_population,
 )
+from gfid_moo.errors import UsageError
 
 CONSEQUENT_MODES = ("lsq", "evolve")
 ENCODINGS = ("binary", "real")
@@ -98,12 +99,12 @@ class GreyBoxFuzzyProblem(Problem):
         _choice("error_estimate", error_estimate, ERROR_ESTIMATES)
         _choice("joint_weights", joint_weights, JOINT_WEIGHTS)
         if max_columns is not None and max_columns < 1:
-            raise ValueError(f"max_columns must be >= 1 or None, got {max_columns}")
+            raise UsageError(f"max_columns must be >= 1 or None, got {max_columns}")
         if not (np.isfinite(ridge) and ridge >= 0):
-            raise ValueError(f"ridge must be finite and >= 0, got {ridge}")
+            raise UsageError(f"ridge must be finite and >= 0, got {ridge}")
         constants = np.asarray(constants, dtype=float)
         if constants.shape != (layout.structure.n_unknowns,):
-            raise ValueError(f"constants must have shape ({layout.structure.n_unknowns},), got {constants.shape}")
+            raise UsageError(f"constants must have shape ({layout.structure.n_unknowns},), got {constants.shape}")
         self.layout, self.training, self.constants = layout, training, constants
         self.consequents, self.encoding, self.fls_switch, self.n_bits = consequents, encoding, fls_switch, n_bits
         self.mutation = mutation
@@ -117,7 +118,7 @@ class GreyBoxFuzzyProblem(Problem):
         self.max_columns = max_columns or training.n_samples * training.n_joints
         self.n_threads = min(2, os.cpu_count() or 1) if n_threads is None else int(n_threads)
         if self.n_threads < 1:
-            raise ValueError(f"n_threads must be >= 1, got {n_threads}")
+            raise UsageError(f"n_threads must be >= 1, got {n_threads}")
         per_individual = floats_per_individual(layout, training.n_samples, self.max_columns)
         self.chunk_size = max(1, MEMORY_BUDGET_FLOATS // per_individual)
         self.chunk_samples = None  # one individual on all fit samples fits the budget
@@ -158,7 +159,7 @@ class GreyBoxFuzzyProblem(Problem):
         """Real genes (N, n_genes) of decision vectors X."""
         X = np.atleast_2d(X)
         if X.shape[1] != self.n_var:
-            raise ValueError(f"X must have {self.n_var} columns for problem {self.label!r}, got {X.shape[1]}")
+            raise UsageError(f"X must have {self.n_var} columns for problem {self.label!r}, got {X.shape[1]}")
         return self.codec.decode(X) if self.codec is not None else np.clip(X.astype(float), self.xl, self.xu)
 
     def decode(self, X) -> Decoded:
@@ -256,4 +257,4 @@ class GreyBoxFuzzyProblem(Problem):
 
 def _choice(name: str, value, allowed) -> None:
     if value not in allowed:
-        raise ValueError(f"{name} must be one of {allowed}, got {value!r}")
+        raise UsageError(f"{name} must be one of {allowed}, got {value!r}")

@@ -20,6 +20,7 @@ from gfid_moo.identification.consistent import (
     ConsistentPrior, FoldGrams, held_out_errors, solve_consistent,
 )
 from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem
+from gfid_moo.errors import UsageError
 
 RIDGE_FLOOR = 1e-14
 
@@ -38,7 +39,7 @@ class MemberFit:
     def __init__(self, problem: GreyBoxFuzzyProblem, data: JointData, folds: Folds,
                  backbone: BackboneFit | None = None, cross_validate: bool = True):
         if problem.consequents != "lsq":
-            raise ValueError("members are refitted in lsq mode only (evolved consequents are the genes)")
+            raise UsageError("members are refitted in lsq mode only (evolved consequents are the genes)")
         self.problem, self.data, self.folds, self.backbone = problem, data, folds, backbone
         self.chooses = cross_validate  # the model is chosen on the held-out error (else on the validation part)
         weights = problem.fit.joint_weights

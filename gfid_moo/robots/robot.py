@@ -12,13 +12,14 @@ import numpy as np
 import pinocchio as pin
 
 from gfid_moo.robots.joints import JointMap, joint_kinds, unsupported_joints
+from gfid_moo.errors import GfidMooError
 
 PARITIES = ("all", "even", "odd")
 DEFAULT_FRICTION_EPS = 0.02  # [rad/s | m/s]: tanh(dq / eps) reaches 0.96 of sign(dq) at 2 eps
 DEFAULT_STRIBECK_VELOCITY = 0.1  # [rad/s | m/s]
 
 
-class RobotError(ValueError):
+class RobotError(GfidMooError, ValueError):
     """A robot description that cannot be used, with a message naming what is wrong."""
 
 

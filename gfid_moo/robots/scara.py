@@ -49,6 +49,7 @@ import numpy as np
 import pinocchio as pin
 
 from gfid_moo.robots.robot import Robot, RobotError
+from gfid_moo.errors import UsageError
 
 GRAVITY_M_S2 = 9.81
 
@@ -78,7 +79,7 @@ def scaled_fields(nominal, names, rng: np.random.Generator, spread: float) -> di
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     if isinstance(spread, bool) or not (isinstance(spread, (int, float)) and 0 <= spread < 1):
-        raise ValueError(f"spread must be a number in [0, 1), got {spread!r}")
+        raise UsageError(f"spread must be a number in [0, 1), got {spread!r}")
     out = {}
     for name in names:
         values = np.asarray(getattr(nominal, name), dtype=float)

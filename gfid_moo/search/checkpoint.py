@@ -36,6 +36,7 @@ import numpy as np
 from pymoo.core.callback import Callback
 
 from gfid_moo.atomic import atomic_path, write_text_atomic
+from gfid_moo.errors import GfidMooError, UsageError
 
 STATE_FORMAT = "gfid_moo.identify_checkpoint/1"
 EVERY_GENERATIONS = 10
@@ -45,7 +46,7 @@ KEY_DIR_ENV = "GFID_MOO_KEY_DIR"
 KEY_BYTES = 32
 
 
-class CheckpointError(ValueError):
+class CheckpointError(GfidMooError, ValueError):
     """A checkpoint that cannot be used: other settings, or an unreadable state."""
 
 
@@ -191,7 +192,7 @@ class Checkpoint:
         try:
             state = _Unpickler(io.BytesIO(payload), problems).load()
             if state["format"] != STATE_FORMAT or state["digest"] != self.digest():
-                raise ValueError("the state does not belong to settings.json")
+                raise UsageError("the state does not belong to settings.json")
         except Exception as err:  # a pickle can fail in many ways; all mean: this state is unusable
             raise CheckpointError(f"{self.folder}: unusable checkpoint state ({type(err).__name__}: {err}); start "
                                   "afresh with --restart or remove the folder") from err

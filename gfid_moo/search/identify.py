@@ -24,6 +24,7 @@ from gfid_moo.greybox.mass_matrix import MassMatrixCheck, check_mass_matrix, has
 from gfid_moo.operators.archive import NonDominatedArchive
 from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem, joint_errors
 from gfid_moo.problems.member_fit import MemberFit
+from gfid_moo.errors import SearchError, UsageError
 
 
 # bytes per individual, INDIVIDUAL_BYTES + 8 FLOATS_PER_VARIABLE n_var: pymoo's individuals, offspring, the
@@ -42,19 +43,19 @@ class SimplestWithinTolerance(DecisionMaking):
     def __init__(self, rel_tol: float = 0.05, **kwargs):
         super().__init__(**kwargs)
         if not (np.isfinite(rel_tol) and rel_tol >= 0):
-            raise ValueError(f"the tolerance must be a finite number >= 0, got {rel_tol}")
+            raise UsageError(f"the tolerance must be a finite number >= 0, got {rel_tol}")
         self.rel_tol = rel_tol
 
     def do(self, F, *args, **kwargs) -> int:
         F = np.asarray(F, dtype=float)
         if F.ndim != 2 or not len(F):  # pymoo's do would return None for no point and read 1-D F as one point
-            raise ValueError(NO_FINITE_ERROR)
+            raise UsageError(NO_FINITE_ERROR)
         return super().do(F, *args, **kwargs)
 
     def _do(self, F, **kwargs) -> int:
         ok = np.isfinite(F).all(axis=1)
         if not ok.any():
-            raise ValueError(NO_FINITE_ERROR)
+            raise UsageError(NO_FINITE_ERROR)
         best = F[ok, 0].min()
         within = ok & (F[:, 0] <= best * (1 + self.rel_tol) + 1e-12)
         candidates = np.flatnonzero(within)
@@ -175,9 +176,9 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
     state of the same settings, continues from it (the result equals the uninterrupted run's); a
     state of other settings raises CheckpointError. The caller removes the checkpoint when done."""
     if not (isinstance(n_evals, (int, np.integer)) and n_evals >= 1):
-        raise ValueError(f"the evaluation budget must be an integer >= 1, got {n_evals!r}")
+        raise UsageError(f"the evaluation budget must be an integer >= 1, got {n_evals!r}")
     if not (isinstance(pop_size, (int, np.integer)) and pop_size >= 2):
-        raise ValueError(f"the population size must be an integer >= 2, got {pop_size!r}")
+        raise UsageError(f"the population size must be an integer >= 2, got {pop_size!r}")
     decision = SimplestWithinTolerance(rel_tol)  # checks the tolerance before the work
     run_problem = problem
     if algorithm == "mpga" and problem.vtype is not bool:
@@ -202,7 +203,7 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
                       callback=_Chain([archive] + extra), copy_algorithm=False)
     X, F = archive.X, archive.F
     if X is None:
-        raise RuntimeError(f"{algorithm} found no feasible solution in {n_evals} evaluations")
+        raise SearchError(f"{algorithm} found no feasible solution in {n_evals} evaluations")
     if run_problem is not problem:
         X = run_problem.decode(X)
     n_threads = getattr(problem, "n_threads", 1)
@@ -268,7 +269,7 @@ def _choose(decision, score, F, models, checks, X, problem, members, final, join
     model = problem.constant_model()
     check = check_mass_matrix(model, *joint_range)
     if not check.passed:
-        raise RuntimeError(f"no model of the front, nor the constants-only model, has a positive definite mass "
+        raise SearchError(f"no model of the front, nor the constants-only model, has a positive definite mass "
                            f"matrix within the joint ranges (smallest eigenvalue {check.min_eigenvalue:.3g})")
     return int(np.argmin(F[:, 0])), model, check, "no front member has a positive definite mass matrix: " \
         "the constants-only model"

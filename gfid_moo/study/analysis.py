@@ -23,6 +23,7 @@ from gfid_moo.greybox.model_file import model_from_dict, save_model
 from gfid_moo.paper import PAPER_TABLE_2, PAPER_TABLE_3, PAPER_TEST_ERROR_PERCENT
 from gfid_moo.study.definition import StudyDefinition
 from gfid_moo.study.run_file import RunFileError, read_run, run_path, timing_path
+from gfid_moo.errors import UsageError
 
 REF = 1.1
 WITHIN = 0.01  # evaluations needed to come within 1% of the best error found by any run
@@ -60,7 +61,7 @@ def _transform(F: np.ndarray, log_columns) -> np.ndarray:
     g = F.astype(float).copy()
     for j in log_columns:
         if np.any(g[:, j] <= 0):
-            raise ValueError(f"objective {j} must be > 0 to take log10, got min {g[:, j].min()}")
+            raise UsageError(f"objective {j} must be > 0 to take log10, got min {g[:, j].min()}")
         g[:, j] = np.log10(g[:, j])
     return g
 

@@ -20,6 +20,7 @@ from pathlib import Path
 from gfid_moo.algorithms.factory import ALGORITHMS
 from gfid_moo.algorithms.multi_population_ga import DEFAULT_SUBPOPULATIONS
 from gfid_moo.toml_file import check_type, read_toml
+from gfid_moo.errors import GfidMooError
 
 PYMOO_PREFIX = "pymoo:"
 KEYS = {"label": str, "problems": list, "algorithms": list, "seeds": (int, list), "n_evals": (int, dict),
@@ -27,7 +28,7 @@ KEYS = {"label": str, "problems": list, "algorithms": list, "seeds": (int, list)
 QUICK_KEYS = set(KEYS) - {"problems"}
 
 
-class StudyFileError(ValueError):
+class StudyFileError(GfidMooError, ValueError):
     """A study file that cannot be run, naming the file and the key."""
 
 

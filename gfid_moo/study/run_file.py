@@ -8,13 +8,14 @@ import numpy as np
 
 from gfid_moo.atomic import write_text_atomic
 from gfid_moo.study.definition import RunSpec
+from gfid_moo.errors import GfidMooError
 
 RUN_FORMAT = "gfid_moo.study_run/1"
 RUN_KEYS = ("format", "name", "settings", "objectives", "log_objectives", "structure_max", "n_eval", "F",
             "chosen", "history", "test", "model")
 
 
-class RunFileError(ValueError):
+class RunFileError(GfidMooError, ValueError):
     """A run file that is corrupt or incomplete."""
 
 

@@ -26,11 +26,12 @@ from gfid_moo.study.definition import PYMOO_PREFIX, ProblemRef, RunSpec, StudyDe
 from gfid_moo.study.run_file import (  # noqa: F401 (read_run, RunFileError: part of the runner's API)
     RUN_FORMAT, RunFileError, read_run, run_path, timing_path, write_json_atomic,
 )
+from gfid_moo.errors import GfidMooError
 
 PREVIEW_S = 3.0  # seconds of the test path whose torques a run file keeps for the figures
 
 
-class RunConflictError(ValueError):
+class RunConflictError(GfidMooError, ValueError):
     """Run files in OUT that were made with other settings than the study's."""
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from gfid_moo.operators.ordering import population_order
+from gfid_moo.errors import UsageError
 
 
 def linear_ranking(n: int, selective_pressure: float) -> np.ndarray:
@@ -22,7 +23,7 @@ class LinearRanking:
 
     def __init__(self, selective_pressure: float = 1.7):
         if not 1.0 <= selective_pressure <= 2.0:
-            raise ValueError(f"selective_pressure must be in [1, 2], got {selective_pressure}")
+            raise UsageError(f"selective_pressure must be in [1, 2], got {selective_pressure}")
         self.selective_pressure = float(selective_pressure)
 
     def do(self, pop) -> np.ndarray:

@@ -24,6 +24,7 @@ from pymoo.core.mutation import Mutation
 
 from gfid_moo.coding.gray_problem import unwrapped
 from gfid_moo.operators.sampling.grid import full_grid
+from gfid_moo.errors import UsageError
 
 
 def _grey_box(problem):
@@ -126,7 +127,7 @@ class ExpressedBitflipMutation(Mutation):
     def __init__(self, flips: float = 1.0, prob: float = 1.0):
         super().__init__(prob=prob)
         if not (np.isfinite(flips) and flips > 0):
-            raise ValueError(f"flips must be a positive number, got {flips!r}")
+            raise UsageError(f"flips must be a positive number, got {flips!r}")
         self.flips = float(flips)
 
     def _do(self, problem, X, random_state=None, **kwargs):

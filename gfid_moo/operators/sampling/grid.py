@@ -17,6 +17,7 @@ import numpy as np
 from pymoo.core.sampling import Sampling
 
 from gfid_moo.coding.gray_problem import unwrapped
+from gfid_moo.errors import UsageError
 
 CROSSING = np.sqrt(1.0 / np.log(2.0))  # sigma / spacing at which neighbouring MFs cross at 0.5
 JITTER = 0.1  # of the spacing, on centres and spreads
@@ -102,7 +103,7 @@ class GridSampling(Sampling):
     def __init__(self, random_fraction: float = 0.5):
         super().__init__()
         if not 0 <= random_fraction <= 1:
-            raise ValueError(f"random_fraction must be in [0, 1], got {random_fraction}")
+            raise UsageError(f"random_fraction must be in [0, 1], got {random_fraction}")
         self.random_fraction = random_fraction
 
     def _do(self, problem, n_samples, *args, random_state=None, **kwargs):

@@ -4,6 +4,8 @@ from __future__ import annotations
 import numpy as np
 from pymoo.core.selection import Selection
 
+from gfid_moo.errors import UsageError
+
 
 def stochastic_universal_sampling(fitness, n_select: int, random_state) -> np.ndarray:
     """Indices of `n_select` picks, sorted: one spin, `n_select` equally spaced pointers.
@@ -12,7 +14,7 @@ def stochastic_universal_sampling(fitness, n_select: int, random_state) -> np.nd
     """
     fitness = np.asarray(fitness, dtype=float).reshape(-1)
     if fitness.size == 0 or np.any(~np.isfinite(fitness)) or np.any(fitness < 0) or fitness.sum() <= 0:
-        raise ValueError("fitness must be finite, non-negative and not all zero")
+        raise UsageError("fitness must be finite, non-negative and not all zero")
     cumulative = np.cumsum(fitness)
     step = cumulative[-1] / n_select
     pointers = (random_state.random() + np.arange(n_select)) * step
@@ -29,8 +31,8 @@ class StochasticUniversalSampling(Selection):
 
     def _do(self, problem, pop, n_select, n_parents, fitness=None, random_state=None, **kwargs):
         if fitness is None:
-            raise ValueError("StochasticUniversalSampling needs fitness= (one non-negative value per individual)")
+            raise UsageError("StochasticUniversalSampling needs fitness= (one non-negative value per individual)")
         if len(fitness) != len(pop):
-            raise ValueError(f"fitness has {len(fitness)} values for a population of {len(pop)}")
+            raise UsageError(f"fitness has {len(fitness)} values for a population of {len(pop)}")
         picks = stochastic_universal_sampling(fitness, n_select * n_parents, random_state)
         return random_state.permutation(picks).reshape(n_select, n_parents)
