@@ -21,6 +21,7 @@ OUTLIER_C = 8.0  # with_robust_weights: the constants' model error widens the re
 HUBER_C = 1.345  # 95 % efficiency for Gaussian noise
 HUBER_STEPS = 30
 HUBER_TOLERANCE = 1e-3
+NORMAL_RCOND = 1e-14  # eigenvalues of the normal equations kept: singular values above 1e-7 of the largest
 ROBUST_LOSSES = ("tukey", "off")
 
 
@@ -61,16 +62,20 @@ def with_robust_weights(structure, data):
     from dataclasses import replace
 
     from gfid_moo.greybox.regressor import regressor_blocks
-    from gfid_moo.identification.least_squares import solve_blocks
 
     measured = data.measured
     blocks = regressor_blocks(structure, data)[:, :, structure.constant_indices]
+    rows = blocks.reshape(-1, blocks.shape[-1])
+    scale = np.sqrt(np.mean(rows**2, axis=0))
+    rows = rows / np.where(scale > 0, scale, 1.0)
     weight = np.ones_like(data.tau)
 
-    def residual(weight):
-        root = np.sqrt(weight * measured)
-        x = solve_blocks(blocks * root[:, :, None], data.tau * root, rcond=1e-10).x
-        return data.tau - blocks @ x
+    def residual(weight):  # weighted least squares by its normal equations (minimum norm): cheap, to weigh
+        w = (weight * measured).reshape(-1)
+        values, vectors = np.linalg.eigh(rows.T @ (rows * w[:, None]))
+        keep = values > NORMAL_RCOND * values[-1]
+        x = vectors[:, keep] @ ((vectors[:, keep].T @ (rows.T @ (w * data.tau.reshape(-1)))) / values[keep])
+        return data.tau - (rows @ x).reshape(data.tau.shape)
 
     for _ in range(HUBER_STEPS):
         new = huber_weights(residual(weight), measured)
