@@ -66,7 +66,8 @@ def run(evals: int) -> dict:
     for label, friction in (("classical: viscous, offset", ("viscous", "offset")),
                             ("classical: viscous, Coulomb, offset", ("viscous", "coulomb", "offset"))):
         classical = load_structure("rigid_body", data.n_joints, str(DATA / "gen3.urdf"), friction)
-        fit = fit_constants(classical, built.data, joint_weights=measured, min_norm=True)  # as `baseline` fits it
+        fit = fit_constants(classical, built.data.with_weight(None), joint_weights=measured,
+                            min_norm=True)  # as `baseline` fits it: every training sample, unweighted
         models[label] = constant_model(classical, fit.x_, *ranges)
     models["consistent fit (backbone, no FLS)"] = built.problem.constant_model()
     models["chosen model (identify, real_arm.toml)"] = result.model
