@@ -278,6 +278,7 @@ def test_sigint_during_simulate_gives_one_line_and_status_130(tmp_path):
     done = run_python(
         "import os, signal, sys\n"
         "import gfid_moo.cli as cli\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"  # a background job inherits SIGINT ignored
         "cli.Progress.__call__ = lambda self, fraction: os.kill(os.getpid(), signal.SIGINT)\n"
         "sys.exit(cli.main(['simulate', '--samples', '2000', '--out', 'x.csv']))\n", tmp_path)
     assert done.returncode == 130
