@@ -87,21 +87,28 @@ def cmd_simulate(args) -> int:
         if not (np.isfinite(args.log_rate_hz) and args.log_rate_hz > 0):
             raise ValueError(f"--log-rate-hz must be > 0, got {args.log_rate_hz}")
         rate = {"dt_s": 1.0 / args.log_rate_hz}
+    path, samples = None, args.samples if args.samples is not None else 55_000
+    if args.path is not None:
+        from gfid_moo.data.path_file import read_path_file
+
+        if args.test_path:
+            raise ValueError("--test-path is a random path of its own: give --path or --test-path, not both")
+        path, samples = read_path_file(args.path, robot, args.samples, rate.get("dt_s", 0.005))
     start = time.perf_counter()
     if args.test_path:
         if raw:
             raise ValueError("--test-path is exact (noise-free, analytic ddq, true torques): --raw, --jitter-ms and "
                              "--stale-fraction do not apply; simulate a raw test log with another --seed")
-        data = random_test_path(robot, n_samples=args.samples, seed=args.seed, **rate)
+        data = random_test_path(robot, n_samples=samples, seed=args.seed, **rate)
     elif raw:
         noise = NoiseModel() if not args.no_noise else NoiseModel.none()
-        data = simulate_log(robot, n_samples=args.samples, seed=args.seed, noise=noise,
+        data = simulate_log(robot, n_samples=samples, seed=args.seed, noise=noise,
                             jitter_s=args.jitter_ms / 1000, stale_fraction=args.stale_fraction,
-                            progress=Progress(f"simulate {robot.name}"), **rate)
+                            progress=Progress(f"simulate {robot.name}"), path=path, **rate)
     else:
         noise = NoiseModel() if not args.no_noise else NoiseModel.none()
-        data = simulate_pid(robot, n_samples=args.samples, seed=args.seed, noise=noise,
-                            progress=Progress(f"simulate {robot.name}"), **rate)
+        data = simulate_pid(robot, n_samples=samples, seed=args.seed, noise=noise,
+                            progress=Progress(f"simulate {robot.name}"), path=path, **rate)
     write_joint_data(data, args.out)
     seconds = time.perf_counter() - start
     kind = (f" (raw log: jitter {args.jitter_ms:g} ms, {data.meta['log']['stale_rows']} stale rows)" if raw else "")
@@ -527,6 +534,13 @@ def cmd_control(args) -> int:
     return 0
 
 
+def cmd_excite(args) -> int:
+    """Plan the experiment (gfid_moo.search.excite): the most informative trajectory that meets every constraint."""
+    from gfid_moo.search.excite import excite_from_arguments
+
+    return excite_from_arguments(args, _per_joint(args.ddq_max, "--ddq-max"), _friction_terms(args.friction))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gfid-moo", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -535,7 +549,11 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--robot", default="scara",
                           help="scara | vertical_arm | random_scara:SEED | random_vertical_arm:SEED | ur5 | panda | "
                                "double_pendulum | asr_twodof | PATH.urdf")
-    simulate.add_argument("--samples", type=int, default=55_000)
+    simulate.add_argument("--samples", type=int, default=None,
+                          help="samples to log (default 55,000; with --path: the whole file)")
+    simulate.add_argument("--path", default=None,
+                          help="track this path file (t, q, dq, [ddq]; e.g. written by excite) instead of a random "
+                               "path; it must start at rest within the robot's ranges")
     simulate.add_argument("--seed", type=int, default=0)
     simulate.add_argument("--out", required=True, help="FILE.csv or FILE.parquet")
     simulate.add_argument("--no-noise", action="store_true", help="no measurement noise")
@@ -634,6 +652,32 @@ def build_parser() -> argparse.ArgumentParser:
     control.add_argument("--out", required=True, help="output folder: tracking.csv, tracking.json, tracking.png")
     control.add_argument("--json", action="store_true", help="print one JSON object")
     control.set_defaults(run=cmd_control)
+
+    excite = sub.add_parser("excite", help="plan the experiment: rest-to-rest Fourier trajectories within the URDF's "
+                                           "limits, free of collisions, informative for the classical fit")
+    excite.add_argument("--urdf", required=True, help="robot name (ur5, panda) or URDF file")
+    excite.add_argument("--duration", type=float, required=True, help="experiment length [s]: whole periods")
+    excite.add_argument("--harmonics", type=int, default=None, help="harmonics per joint (default 5)")
+    excite.add_argument("--base-hz", type=float, default=None,
+                        help="base frequency [Hz] (default: the fewest whole periods of at most 5 s)")
+    excite.add_argument("--margin", type=float, default=None,
+                        help="share of every limit kept free (default 0.05)")
+    excite.add_argument("--clearance", type=float, default=None,
+                        help="least distance between convex hulls of the collision meshes [m] (default 0.02)")
+    excite.add_argument("--ddq-max", default=None,
+                        help="acceleration limit [rad/s^2]: a value or one per joint (a URDF has none; default 20)")
+    excite.add_argument("--friction", default=None,
+                        help="friction columns of the classical fit the experiment is for (default "
+                             "viscous,coulomb,offset)")
+    excite.add_argument("--algorithm", default="nsga2", help="nsga2 | agemoea2 | smsemoa (the trade-off)")
+    excite.add_argument("--evals", type=int, default=None, help="budget of trajectory evaluations")
+    excite.add_argument("--pop-size", type=int, default=None)
+    excite.add_argument("--seed", type=int, default=0)
+    excite.add_argument("--out", required=True,
+                        help="trajectory file (.csv, .csv.gz, .parquet: t, q, dq, ddq at 1 kHz); beside it "
+                             "NAME_front.csv, NAME_front.png and NAME.json")
+    excite.add_argument("--quiet", action="store_true", help="no progress lines")
+    excite.set_defaults(run=cmd_excite)
 
     from gfid_moo.study.runner import add_study_arguments, cmd_study
 

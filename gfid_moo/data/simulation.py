@@ -279,8 +279,9 @@ def _set_up(robot, n_samples, seed, dt_s, control_rate_hz, noise, progress, band
     path_seed, noise_seed = (np.random.SeedSequence([int(seed), stream]) for stream in (TRAINING_STREAM, NOISE_STREAM))
     if path is None:
         path = excitation_path(robot, duration_s, np.random.default_rng(path_seed))
-    elif not isinstance(path, FourierPath) or path.n_joints != p:
-        raise ValueError(f"path must be a FourierPath for {p} joints, got {path!r}")
+    elif not (isinstance(path, FourierPath) or hasattr(path, "evaluate")) or path.n_joints != p:
+        raise ValueError(f"path must be a FourierPath or a SampledPath (gfid_moo.data.path_file) for {p} joints, "
+                         f"got {path!r}")
     h_s = 1.0 / control_rate_hz
     n_steps = n_samples * ratio
     n_warmup = int(np.ceil(WARMUP_S / dt_s)) * ratio
@@ -323,7 +324,8 @@ def _meta(robot: Robot, seed, run: _Run, control_rate_hz, bandwidth_rad_s, track
         "controller": {"kind": "pid", "rate_hz": float(control_rate_hz), "bandwidth_rad_s": float(bandwidth_rad_s),
                        "kp": gains.kp.tolist(), "kd": gains.kd.tolist(), "ki": gains.ki.tolist(),
                        "integrator": "midpoint", "torque_log": "period mean"},
-        "path": {"kind": "fourier", "period_s": path.period_s, "n_harmonics": path.n_harmonics},
+        "path": getattr(path, "meta", None) or {"kind": "fourier", "period_s": path.period_s,
+                                                "n_harmonics": path.n_harmonics},
         "tracking_rms": np.sqrt(np.mean(tracking**2, axis=0)).tolist(),
         "tracking_max": np.abs(tracking).max(axis=0).tolist(),
     }
@@ -449,7 +451,8 @@ def _desired(path: FourierPath, t_ctrl: np.ndarray, n_warmup: int, n_steps: int,
     if n_warmup == 0:
         return q, dq, ddq
     periods = n_steps * h_s / path.period_s
-    if abs(periods - round(periods)) < 1e-9 * max(periods, 1.0) and n_warmup <= n_steps:
+    periodic = getattr(path, "periodic", True)  # a path from a file rests at its start instead
+    if periodic and abs(periods - round(periods)) < 1e-9 * max(periods, 1.0) and n_warmup <= n_steps:
         return tuple(np.concatenate([a[n_steps - n_warmup:], a]) for a in (q, dq, ddq))
     head = path.evaluate(t_ctrl[:n_warmup])
     return tuple(np.concatenate([a, b]) for a, b in zip(head, (q, dq, ddq)))

@@ -1,0 +1,3 @@
+from .fourier_limits import FourierLimitRepair
+
+__all__ = ["FourierLimitRepair"]
