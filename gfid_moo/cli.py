@@ -653,25 +653,36 @@ def build_parser() -> argparse.ArgumentParser:
     control.add_argument("--json", action="store_true", help="print one JSON object")
     control.set_defaults(run=cmd_control)
 
+    from gfid_moo.problems import excitation as plan
+    from gfid_moo.robots.limits import DEFAULT_DDQ_MAX, PUBLISHED_DDQ_MAX
+    from gfid_moo.search.excite import DEFAULT_EVALS, DEFAULT_POP
+
     excite = sub.add_parser("excite", help="plan the experiment: rest-to-rest Fourier trajectories within the URDF's "
                                            "limits, free of collisions, informative for the classical fit")
     excite.add_argument("--urdf", required=True, help="robot name (ur5, panda) or URDF file")
     excite.add_argument("--duration", type=float, required=True, help="experiment length [s]: whole periods")
-    excite.add_argument("--harmonics", type=int, default=None, help="harmonics per joint (default 5)")
+    excite.add_argument("--harmonics", type=int, default=None,
+                        help=f"harmonics per joint (default {plan.DEFAULT_HARMONICS})")
     excite.add_argument("--base-hz", type=float, default=None,
-                        help="base frequency [Hz] (default: the fewest whole periods of at most 5 s)")
+                        help=f"base frequency [Hz] (default: the fewest whole periods of at most {plan.MAX_PERIOD_S:g} s)")
     excite.add_argument("--margin", type=float, default=None,
-                        help="share of every limit kept free (default 0.05)")
+                        help=f"share of every limit kept free (default {plan.DEFAULT_MARGIN:g})")
     excite.add_argument("--clearance", type=float, default=None,
-                        help="least distance between convex hulls of the collision meshes [m] (default 0.02)")
+                        help=f"least distance between convex hulls of the collision meshes [m] (default "
+                             f"{plan.DEFAULT_CLEARANCE_M:g})")
     excite.add_argument("--ddq-max", default=None,
-                        help="acceleration limit [rad/s^2]: a value or one per joint (a URDF has none; default 20)")
+                        help=f"acceleration limit [rad/s^2 | m/s^2]: a value or one per joint (a URDF has none; default: "
+                             f"the maker's for {', '.join(PUBLISHED_DDQ_MAX)}, else {DEFAULT_DDQ_MAX['revolute']:g} | "
+                             f"{DEFAULT_DDQ_MAX['prismatic']:g})")
     excite.add_argument("--friction", default=None,
                         help="friction columns of the classical fit the experiment is for (default "
                              "viscous,coulomb,offset)")
     excite.add_argument("--algorithm", default="nsga2", help="nsga2 | agemoea2 | smsemoa (the trade-off)")
-    excite.add_argument("--evals", type=int, default=None, help="budget of trajectory evaluations")
-    excite.add_argument("--pop-size", type=int, default=None)
+    excite.add_argument("--choose", choices=("expected_error", "log_det"), default="expected_error",
+                        help="most informative: the lowest expected test error of the classical fit (default) or the "
+                             "largest log det (D-optimal); the search refines the front's end by it")
+    excite.add_argument("--evals", type=int, default=None, help=f"budget of evaluations (default {DEFAULT_EVALS})")
+    excite.add_argument("--pop-size", type=int, default=None, help=f"(default {DEFAULT_POP})")
     excite.add_argument("--seed", type=int, default=0)
     excite.add_argument("--out", required=True,
                         help="trajectory file (.csv, .csv.gz, .parquet: t, q, dq, ddq at 1 kHz); beside it "

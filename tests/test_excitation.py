@@ -100,7 +100,9 @@ def test_the_plan_writes_its_front_figure_and_summary_beside_the_trajectory(plan
     front = pd.read_csv(files["front"])
     assert front["chosen"].sum() == 1
     chosen = front[front["chosen"]].iloc[0]
-    assert chosen["log_det"] == front.loc[front["passes"].fillna(False).astype(bool), "log_det"].max()
+    passing = front["passes"].fillna(False).astype(bool)
+    assert chosen["expected_error_percent"] == front.loc[passing, "expected_error_percent"].min()
+    assert (front["expected_error_percent"] >= chosen["expected_error_percent"]).all()
     assert (front[[c for c in front.columns if c.startswith("g_")]] <= 0).all().all()
     assert files["figure"].stat().st_size > 0
     summary = json.loads(files["summary"].read_text())
@@ -117,7 +119,7 @@ def test_the_same_seed_gives_the_same_trajectory_and_another_seed_another():
 def test_the_problem_runs_under_plain_nsga2_and_its_torques_are_rnea():
     problem, _ = excitation_problem("panda", ExcitationSettings(**SMALL))
     result = minimize(problem, NSGA2(pop_size=12), ("n_evals", 36), seed=1)
-    assert result.pop.get("F").shape == (12, 3) and result.pop.get("G").shape == (12, 5)
+    assert result.pop.get("F").shape == (12, 4) and result.pop.get("G").shape == (12, 5)
     q, dq, ddq = (v[0] for v in problem.motion(result.pop.get("X")[:1]))
     tau = rigid_body_regressor(problem.robot, q, dq, ddq) @ rigid_body_parameters(problem.robot)
     assert np.allclose(tau + problem.robot.friction * dq, problem.robot.true_torque(q, dq, ddq), atol=1e-9)
@@ -179,9 +181,9 @@ def test_a_margin_that_leaves_no_range_is_refused(capsys, tmp_path):
 def test_progress_lines_name_the_evaluations_and_the_best_so_far(capsys):
     progress = EvaluationProgress("excite ur5", 100, enabled=True)
     progress.last -= 60
-    progress(10, np.array([[1.0, -900.0, 0.5]]), np.array([[-1.0] * 5]))
+    progress(10, np.array([[1.0, -900.0, 0.25, 0.5]]), np.array([[-1.0] * 5]))
     line = capsys.readouterr().err
-    assert "10/100 evaluations" in line and "log det 900.0" in line and "peak torque 50 %" in line
+    assert "10/100 evaluations" in line and "expected error 0.25 %" in line and "peak torque 50 %" in line
 
 
 def test_simulate_tracks_a_given_path_file(planned, tmp_path):
@@ -237,3 +239,22 @@ def test_a_path_of_another_joint_count_is_refused(tmp_path):
     robot, path = _path_file(tmp_path / "six.csv")
     with pytest.raises(ValueError, match="6 joints, robot 'panda' has 7"):
         path_from_data(read_joint_data(path, require_torque=False), load_robot("panda"))
+
+
+def test_a_sampled_path_repeats_end_to_end_and_cuts(rng):
+    a, b = rest_projection(rng.normal(size=(2, 3)), rng.normal(size=(2, 3)))
+    smooth = fourier_path(a, b, np.zeros(2), 0.5)
+    t, q, dq, ddq = smooth.sample(2001, 1e-3)
+    path = SampledPath(t, q, dq, ddq)
+    for duration in (1.0, 5.0):
+        longer = path.repeated(duration)
+        assert longer.duration_s == pytest.approx(duration)
+        grid = np.linspace(0, duration, 333)
+        for mine, theirs in zip(longer.evaluate(grid), smooth.evaluate(grid)):
+            assert np.abs(mine - theirs).max() < 1e-5 * max(1.0, np.abs(theirs).max())
+
+
+def test_plans_of_whole_periods_share_the_period():
+    plans = [plan_excitation(excitation_problem("ur5", ExcitationSettings(**{**SMALL, "duration_s": d}))[0],
+                             n_evals=100, pop_size=20, seed=2) for d in (2.0, 4.0)]
+    assert np.array_equal(plans[0].x, plans[1].x)

@@ -63,6 +63,18 @@ class SampledPath:
         dq[outside], ddq[outside] = 0.0, 0.0
         return q, dq, ddq
 
+    def repeated(self, duration_s: float) -> "SampledPath":
+        """This path end to end until duration_s, cut there (a periodic plan: whole periods); DataError unless it
+        ends where it starts."""
+        if not (np.allclose(self.q[-1], self.q[0], atol=1e-9) and np.allclose(self.dq[-1], self.dq[0], atol=1e-9)
+                and np.allclose(self.ddq[-1], self.ddq[0], atol=1e-9)):
+            raise DataError(f"{self.source}: the path does not end where it starts: it cannot be repeated")
+        copies = int(np.ceil(duration_s / self.duration_s - 1e-9))
+        t = np.concatenate([self.t_s[:-1] + i * self.duration_s for i in range(copies)] + [[copies * self.duration_s]])
+        keep = t <= duration_s + 1e-9
+        values = [np.concatenate([v[:-1]] * copies + [v[-1:]])[keep] for v in (self.q, self.dq, self.ddq)]
+        return SampledPath(t[keep], *values, source=f"{self.source} x {duration_s / self.duration_s:g}")
+
     def sample(self, n_samples: int, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """t_s, q, dq, ddq on the uniform grid t = k dt_s, k = 0..n_samples-1."""
         t_s = np.arange(int(n_samples)) * float(dt_s)

@@ -2,11 +2,16 @@
 
 Genes: a rest-to-rest finite Fourier series per joint (gfid_moo.data.rest_fourier), repeated over the duration.
 Objectives (all minimised), on a grid of one period (the information of the whole experiment is the number of
-periods times that of one):
-- log10 of the condition number of the column-scaled regressor of the classical fit (the `rigid_body`
-  structure: the URDF's base parameters and the friction columns);
-- minus log det of its information matrix M = sum_k W_k' S^-1 W_k over the samples the experiment logs at
-  log_dt_s (S the torque noise variance of `simulate`): D-optimality;
+periods times that of one), for the classical fit (the `rigid_body` structure: the URDF's base parameters and
+the friction columns), whose information matrix over the samples the experiment logs at log_dt_s is
+M = sum_k W_k' S^-1 W_k (S the torque noise variance of `simulate`):
+- log10 of the condition number of the column-scaled regressor;
+- minus log det M: D-optimality;
+- the expected test error: the mean over joints of the relative RMS error [%] that the noise leaves in the fit's
+  torques along a reference motion (a random Fourier path of the robot, as `simulate --test-path` draws them),
+  100 sqrt(<Q_j, M^-1>) with Q_j the joint's regressor moments over its mean square torque there: I-optimality
+  for the relative error, which D-optimality leaves to the joints with the largest torques (a wrist's friction
+  and armature are 2 of the Panda's 63 unknowns, but the error of its smallest-torque joint);
 - the peak torque as a share of the URDF's effort limits.
 Constraints (G <= 0, each the largest excess over the grid, as a share of its limit): position, velocity,
 acceleration and torque (rigid body + friction, Robot.true_torque's model) within the limits less `margin`,
@@ -29,7 +34,8 @@ from gfid_moo.robots.limits import JointLimits
 from gfid_moo.robots.regressor import rigid_body_parameters, rigid_body_regressor
 from gfid_moo.robots.robot import Robot
 
-OBJECTIVES = ("log10_cond", "neg_log_det", "peak_torque_share")
+OBJECTIVES = ("log10_cond", "neg_log_det", "expected_error", "peak_torque_share")
+REFERENCE_S, REFERENCE_SAMPLES, REFERENCE_STREAM = 50.0, 1000, 7  # the reference motion of the expected error
 CONSTRAINTS = ("position", "velocity", "acceleration", "torque", "collision")
 MAX_PERIOD_S = 10.0  # the default base frequency: the fewest whole periods of at most this length
 DEFAULT_HARMONICS = 10  # up to 1 Hz on a 10 s period
@@ -112,36 +118,60 @@ class ExcitationSettings:
         return int(self.points_per_cycle) * int(self.n_harmonics)
 
 
-def information(w: np.ndarray, row_weights: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
-    """(log10 cond of the column-scaled regressor, log det of its information matrix), each (N,), of regressors
-    w (N, K, p, n): M = scale sum_k W_k' diag(row_weights^2) W_k."""
+def information(w: np.ndarray, row_weights: np.ndarray, scale: float,
+                moments: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(log10 cond of the column-scaled regressor, log det of its information matrix, the expected error [%]), each
+    (N,), of regressors w (N, K, p, n): M = scale sum_k W_k' diag(row_weights^2) W_k; the expected error is
+    100 mean_j sqrt(<moments_j, M^-1>) for moments (p, n, n) (NaN without)."""
     n_ind, k, p, n = w.shape
     stacked = w.reshape(n_ind, k * p, n)
-    gram = np.matmul(stacked.transpose(0, 2, 1), stacked)
-    weighted = stacked * np.tile(row_weights, k)[None, :, None]
-    info = scale * np.matmul(weighted.transpose(0, 2, 1), weighted)
+    grams = [np.matmul(stacked.transpose(0, 2, 1), stacked)]
+    if np.ptp(row_weights) == 0:  # every joint's noise alike: M is the Gram matrix times a number
+        factor = scale * float(row_weights[0]) ** 2
+    else:
+        weighted = stacked * np.tile(row_weights, k)[None, :, None]
+        grams.append(scale * np.matmul(weighted.transpose(0, 2, 1), weighted))
+        factor = 1.0
     out = []
-    for matrix in (gram, info):
+    for matrix in grams:
         norms = np.sqrt(np.maximum(np.einsum("nii->ni", matrix), 1e-300))
-        eig = np.linalg.eigvalsh(matrix / norms[:, :, None] / norms[:, None, :])
-        eig = np.maximum(eig, EIGEN_FLOOR * eig[:, -1:])
-        out.append((eig, norms))
-    (eig_u, _), (eig_w, norms_w) = out
+        eig, vectors = np.linalg.eigh(matrix / norms[:, :, None] / norms[:, None, :])
+        out.append((np.maximum(eig, EIGEN_FLOOR * eig[:, -1:]), vectors, norms))
+    (eig_u, _, _), (eig_w, vectors, norms_w) = out[0], out[-1]
     log10_cond = 0.5 * np.log10(eig_u[:, -1] / eig_u[:, 0])
-    log_det = np.sum(np.log(eig_w), axis=1) + 2 * np.sum(np.log(norms_w), axis=1)
-    return log10_cond, log_det
+    log_det = np.sum(np.log(eig_w), axis=1) + 2 * np.sum(np.log(norms_w), axis=1) + n * np.log(factor)
+    error = np.full(n_ind, np.nan)
+    if moments is not None:
+        scaled = vectors / norms_w[:, :, None] / np.sqrt(eig_w[:, None, :] * factor)  # M^-1 = scaled scaled'
+        inverse = np.matmul(scaled, scaled.transpose(0, 2, 1))
+        error = 100 * np.mean(np.sqrt(np.maximum(np.einsum("jab,nab->nj", moments, inverse), 0)), axis=1)
+    return log10_cond, log_det, error
+
+
+def prediction_moments(robot: Robot, structure: GreyBoxStructure) -> np.ndarray:
+    """Q (p, n, n): per joint j, the mean of W_j W_j' over a reference motion (a random Fourier path of `robot`
+    of REFERENCE_S, its own seed stream) over the mean square of the joint's torque there, so that
+    <Q_j, Cov> is the relative mean square error of joint j's torque for constants of covariance Cov."""
+    from gfid_moo.data.excitation import excitation_path
+
+    rng = np.random.default_rng(np.random.SeedSequence([0, REFERENCE_STREAM]))
+    path = excitation_path(robot, REFERENCE_S, rng)
+    _, q, dq, ddq = path.sample(REFERENCE_SAMPLES, REFERENCE_S / REFERENCE_SAMPLES)
+    w = structure_regressor(structure, rigid_body_regressor(robot, q, dq, ddq), dq)
+    mean_square = np.mean(robot.true_torque(q, dq, ddq) ** 2, axis=0)
+    return np.einsum("kja,kjb->jab", w, w) / len(q) / mean_square[:, None, None]
 
 
 def structure_regressor(structure: GreyBoxStructure, y_full: np.ndarray, dq: np.ndarray) -> np.ndarray:
     """W (K, p, n) of a rigid_body structure from the robot's full regressor y_full (K, p, m) and dq (K, p)."""
     k, p = dq.shape
     w = np.zeros((k, p, structure.n_unknowns))
-    columns = structure.rigid_body.columns
+    base = [u for u, unknown in enumerate(structure.unknowns) if unknown.kind == "rigid_body"]
+    columns = [structure.rigid_body.columns[structure.unknowns[u].joints[0]] for u in base]
+    w[:, :, base] = y_full[:, :, columns]
     for u, unknown in enumerate(structure.unknowns):
-        j = unknown.joints[0]
-        if unknown.kind == "rigid_body":
-            w[:, :, u] = y_full[:, :, columns[j]]
-        else:
+        if unknown.kind != "rigid_body":
+            j = unknown.joints[0]
             w[:, j, u] = joint_multiplier(unknown.kind, dq[:, j])
     return w
 
@@ -163,6 +193,7 @@ class ExcitationProblem(Problem):
         torque_std = NoiseModel().stds(robot.prismatic)[2]
         self.row_weights = 1.0 / torque_std
         self.scale = settings.duration_s / (settings.n_grid * settings.log_dt_s)
+        self.moments = prediction_moments(robot, structure)
         self.progress = progress
         p, n_h = robot.n_joints, settings.n_harmonics
         amplitude = np.repeat(limits.dq_max[:, None], 2 * n_h, axis=1)
@@ -211,14 +242,14 @@ class ExcitationProblem(Problem):
         if self.robot.has_nonlinear_friction:
             tau = tau + self.robot.nonlinear_friction(dq)
         w = structure_regressor(self.structure, y_full, flat[1]).reshape(n_ind, k, p, -1)
-        log10_cond, log_det = information(w, self.row_weights, self.scale)
+        log10_cond, log_det, error = information(w, self.row_weights, self.scale, self.moments)
         peak = np.max(np.abs(tau) / self.limits.effort, axis=(1, 2))
         g = self.limit_excess(q, dq, ddq, tau)
         collision = np.full(n_ind, -1.0)
         if self.collisions is not None and self.collisions.n_pairs:
             margin = self.collisions.margins(flat[0], self.settings.clearance_m).reshape(n_ind, k).min(axis=1)
             collision = -margin / COLLISION_SCALE_M
-        return np.column_stack([log10_cond, -log_det, peak]), np.column_stack([g, collision])
+        return np.column_stack([log10_cond, -log_det, error, peak]), np.column_stack([g, collision])
 
     def limit_excess(self, q, dq, ddq, tau, limits: JointLimits | None = None) -> np.ndarray:
         """(N, 4) the largest excess of position, velocity, acceleration and torque over `limits` (default: the
@@ -271,12 +302,14 @@ class ExcitationProblem(Problem):
         return factor, q.min(axis=1), q.max(axis=1)
 
 
-class LogDetProblem(Problem):
-    """An ExcitationProblem seen by a single-objective algorithm: minus log det alone, the same constraints, genes,
-    bounds and the attributes FourierSampling and FourierLimitRepair use."""
+class CriterionProblem(Problem):
+    """An ExcitationProblem seen by a single-objective algorithm: one of its OBJECTIVES alone, the same constraints,
+    genes, bounds and the attributes FourierSampling and FourierLimitRepair use."""
 
-    def __init__(self, problem: ExcitationProblem):
-        self.problem = problem
+    def __init__(self, problem: ExcitationProblem, objective: str = "expected_error"):
+        if objective not in OBJECTIVES:
+            raise ExcitationError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+        self.problem, self.column = problem, OBJECTIVES.index(objective)
         super().__init__(n_var=problem.n_var, n_obj=1, n_ieq_constr=problem.n_ieq_constr, xl=problem.xl,
                          xu=problem.xu)
 
@@ -293,4 +326,4 @@ class LogDetProblem(Problem):
     def _evaluate(self, x, out, *args, **kwargs):
         inner = {}
         self.problem._evaluate(x, inner)
-        out["F"], out["G"] = inner["F"][:, 1:2], inner["G"]
+        out["F"], out["G"] = inner["F"][:, self.column:self.column + 1], inner["G"]

@@ -67,16 +67,20 @@ class CollisionModel:
 
     def margins(self, q, clearance_m: float) -> np.ndarray:
         """(K,) the least over the pairs of (distance between convex hulls - the pair's clearance) [m] at each q
-        (K, p): >= 0 where every pair keeps its clearance. inf without pairs."""
+        (K, p) where it is negative, else 0: a collision check with the clearances as coal's security margins (half
+        the time of distances) finds the configurations to measure."""
         configurations = self._configurations(q)
-        out = np.full(len(configurations), np.inf)
+        out = np.zeros(len(configurations))
         data = self.model.createData()
         for hulls, clearance in self._split(clearance_m):
-            geometry = pin.GeometryData(hulls)
-            results = geometry.distanceResults
-            least = [results[pin.computeDistances(self.model, data, hulls, geometry, c)].min_distance
-                     for c in configurations]
-            out = np.minimum(out, np.array(least) - clearance)
+            checked, measured = pin.GeometryData(hulls), pin.GeometryData(hulls)
+            for request in checked.collisionRequests:
+                request.security_margin = clearance
+            results = measured.distanceResults
+            for k, c in enumerate(configurations):
+                if pin.computeCollisions(self.model, data, hulls, checked, c, True):
+                    least = results[pin.computeDistances(self.model, data, hulls, measured, c)].min_distance
+                    out[k] = min(out[k], least - clearance)
         return out
 
     def _split(self, clearance_m: float) -> list[tuple[pin.GeometryModel, float]]:

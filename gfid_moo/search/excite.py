@@ -30,7 +30,7 @@ from gfid_moo.greybox.structure import GreyBoxStructure
 from gfid_moo.operators.repair import FourierLimitRepair
 from gfid_moo.operators.sampling.fourier import FourierSampling
 from gfid_moo.problems.excitation import (
-    CONSTRAINTS, ExcitationError, ExcitationProblem, ExcitationSettings, LogDetProblem,
+    CONSTRAINTS, OBJECTIVES, CriterionProblem, ExcitationError, ExcitationProblem, ExcitationSettings,
 )
 from gfid_moo.robots import load_robot
 from gfid_moo.robots.collision import collision_model
@@ -38,9 +38,10 @@ from gfid_moo.robots.limits import JointLimits
 from gfid_moo.robots.robot import Robot, RobotError
 
 ALGORITHMS = ("nsga2", "agemoea2", "smsemoa")
-DEFAULT_EVALS = 6000
+DEFAULT_EVALS = 12000
 DEFAULT_POP = 60
-REFINE_SHARE = 0.75  # of the evaluations for the GA on log det (NSGA-II alone spreads over the trade-off)
+REFINE_SHARE = 0.75  # of the evaluations for the GA on the criterion (NSGA-II alone spreads over the trade-off)
+CRITERIA = {"expected_error": "expected_error", "log_det": "neg_log_det"}  # what "most informative" means
 CHECK_RATE_HZ = 1000.0
 REACH_SAMPLES = 500  # random configurations that must hold one free, static pose
 PROGRESS_S = 5.0
@@ -62,19 +63,20 @@ def _algorithm(name: str, pop_size: int):
 
 class EvaluationProgress:
     """One line on stderr at most every PROGRESS_S seconds while a search evaluates (silent when stderr is not a
-    terminal, unless `enabled`): evaluations done, time, the most informative feasible trajectory so far."""
+    terminal, unless `enabled`): evaluations done, time, the best feasible trajectory so far by the criterion."""
 
-    def __init__(self, label: str, total: int, enabled: bool | None = None):
+    def __init__(self, label: str, total: int, enabled: bool | None = None, criterion: str = "expected_error"):
         self.label, self.total = label, int(total)
         self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.column = OBJECTIVES.index(CRITERIA[criterion])
         self.count, self.best, self.start, self.last = 0, None, time.perf_counter(), time.perf_counter()
 
     def __call__(self, n: int, f: np.ndarray, g: np.ndarray) -> None:
         self.count += n
         feasible = (g <= 0).all(axis=1)
         if feasible.any():
-            i = np.flatnonzero(feasible)[np.argmin(f[feasible, 1])]
-            if self.best is None or f[i, 1] < self.best[1]:
+            i = np.flatnonzero(feasible)[np.argmin(f[feasible, self.column])]
+            if self.best is None or f[i, self.column] < self.best[self.column]:
                 self.best = f[i].copy()
         now = time.perf_counter()
         if self.enabled and now - self.last >= PROGRESS_S:
@@ -83,7 +85,8 @@ class EvaluationProgress:
 
     def line(self) -> str:
         best = "no feasible trajectory yet" if self.best is None else \
-            f"most informative so far: log det {-self.best[1]:.1f}, peak torque {100 * self.best[2]:.0f} %"
+            (f"best so far: expected error {self.best[2]:.3g} %, log det {-self.best[1]:.1f}, peak torque "
+             f"{100 * self.best[3]:.0f} %")
         return (f"{self.label}: {self.count}/{self.total} evaluations, {time.perf_counter() - self.start:.0f} s; "
                 f"{best}")
 
@@ -223,7 +226,7 @@ def violation(problem: ExcitationProblem, x) -> str:
             f"margin is {limit[j]:.4g} {unit}")
 
 
-def _front(problem, X, F, G) -> np.ndarray:
+def _front(problem, X, F, G, column: int) -> np.ndarray:
     feasible = np.flatnonzero((G <= 0).all(axis=1))
     if not len(feasible):
         i = int(np.argmin(np.maximum(G, 0).sum(axis=1)))
@@ -231,20 +234,23 @@ def _front(problem, X, F, G) -> np.ndarray:
                               f"{violation(problem, X[i])}; give more --evals, or a smaller --margin or --clearance "
                               "if the limits allow")
     front = feasible[NonDominatedSorting().do(F[feasible], only_non_dominated_front=True)]
-    return front[np.argsort(F[front, 1], kind="stable")]  # most informative first
+    return front[np.argsort(F[front, column], kind="stable")]  # most informative first
 
 
 def plan_excitation(problem: ExcitationProblem, algorithm: str = "nsga2", n_evals: int = DEFAULT_EVALS,
                     pop_size: int = DEFAULT_POP, seed: int = 0, refine: float = REFINE_SHARE,
-                    notes=()) -> ExcitationPlan:
-    """Search the front with `algorithm` on (1 - refine) of the budget, then its informative end with a GA on log
-    det alone started from the front's final population (the rest of the budget, less one population to evaluate
-    its members' three objectives); check the non-dominated feasible members of both populations at
-    CHECK_RATE_HZ from the most informative down and choose the first that passes (ExcitationError if none does).
-    The same seed gives the same plan."""
+                    criterion: str = "expected_error", notes=()) -> ExcitationPlan:
+    """Search the front with `algorithm` on (1 - refine) of the budget, then its most informative end with a GA on
+    `criterion` alone (CRITERIA: the expected error, or log det) started from the front's final population (the
+    rest of the budget, less one population to evaluate its members' objectives); check the non-dominated
+    feasible members of both populations at CHECK_RATE_HZ from the best by the criterion down and choose the first
+    that passes (ExcitationError if none does). The same seed gives the same plan."""
     check_budget(n_evals, pop_size)
     if not (0 <= refine < 1):
         raise ExcitationError(f"refine must be a share in [0, 1) of the evaluations, got {refine!r}")
+    if criterion not in CRITERIA:
+        raise ExcitationError(f"criterion must be one of {tuple(CRITERIA)}, got {criterion!r}")
+    column = OBJECTIVES.index(CRITERIA[criterion])
     start = time.perf_counter()
     n_front = max(int(pop_size), int(round((1 - refine) * n_evals)))
     first = minimize(problem, _algorithm(algorithm, int(pop_size)), ("n_evals", n_front), seed=int(seed))
@@ -252,10 +258,10 @@ def plan_excitation(problem: ExcitationProblem, algorithm: str = "nsga2", n_eval
     n_rest = int(n_evals) - first.algorithm.evaluator.n_eval - int(pop_size)
     if n_rest >= pop_size:
         ga = GA(pop_size=int(pop_size), sampling=X, repair=FourierLimitRepair(), eliminate_duplicates=True)
-        second = minimize(LogDetProblem(problem), ga, ("n_evals", n_rest), seed=int(seed))
+        second = minimize(CriterionProblem(problem, CRITERIA[criterion]), ga, ("n_evals", n_rest), seed=int(seed))
         ended = Evaluator().eval(problem, Population.new(X=second.pop.get("X")))
         X, F, G = (np.concatenate([a, b]) for a, b in zip((X, F, G), ended.get("X", "F", "G")))
-    members = _front(problem, X, F, G)
+    members = _front(problem, X, F, G, column)
     checks, chosen = [], None
     for rank, i in enumerate(members):
         check = check_trajectory(problem, X[i])
@@ -267,7 +273,7 @@ def plan_excitation(problem: ExcitationProblem, algorithm: str = "nsga2", n_eval
         raise ExcitationError(f"none of the {len(members)} trajectories of the front passes the check at "
                               f"{CHECK_RATE_HZ:g} Hz (the first: {checks[0]}); give a larger --margin or --clearance")
     front = pd.DataFrame({"log10_cond": F[members, 0], "log_det": -F[members, 1],
-                          "peak_torque_share": F[members, 2],
+                          "expected_error_percent": F[members, 2], "peak_torque_share": F[members, 3],
                           **{f"g_{name}": G[members, c] for c, name in enumerate(CONSTRAINTS)}})
     front["checked"] = [rank < len(checks) for rank in range(len(members))]
     front["passes"] = [checks[rank]["passes"] if rank < len(checks) else None for rank in range(len(members))]
@@ -275,7 +281,8 @@ def plan_excitation(problem: ExcitationProblem, algorithm: str = "nsga2", n_eval
     genes = X[members]
     front = pd.concat([front, pd.DataFrame(genes, columns=[f"x{i + 1}" for i in range(genes.shape[1])])], axis=1)
     settings = {"algorithm": algorithm, "evals": int(n_evals), "pop_size": int(pop_size), "seed": int(seed),
-                "refine": float(refine), **{k: v for k, v in vars(problem.settings).items()}}
+                "refine": float(refine), "criterion": criterion,
+                **{k: v for k, v in vars(problem.settings).items()}}
     return ExcitationPlan(problem, front, genes, chosen, checks[chosen], settings, time.perf_counter() - start,
                           list(notes))
 
@@ -301,6 +308,7 @@ def summary(plan: ExcitationPlan) -> dict:
     return {"robot": problem.robot.name, "joints": problem.robot.joint_names, "settings": plan.settings,
             "seconds": round(plan.seconds, 1), "n_periods": problem.settings.n_periods,
             "chosen": {"log10_cond": float(row["log10_cond"]), "log_det": float(row["log_det"]),
+                       "expected_error_percent": float(row["expected_error_percent"]),
                        "peak_torque_share": float(row["peak_torque_share"]), "front_members": len(plan.front)},
             "check": plan.check,
             "limits": {name: getattr(problem.limits, name).tolist()
@@ -331,9 +339,9 @@ def front_figure(plan: ExcitationPlan, path) -> None:
     front, chosen = plan.front, plan.front.iloc[plan.chosen]
     fig = Figure(figsize=(6.4, 4.4))
     ax = fig.subplots()
-    points = ax.scatter(100 * front["peak_torque_share"], front["log_det"], c=front["log10_cond"], cmap="viridis",
-                        s=22)
-    fig.colorbar(points, ax=ax, label="log10 cond (column-scaled regressor)")
+    points = ax.scatter(100 * front["peak_torque_share"], front["log_det"], c=front["expected_error_percent"],
+                        cmap="viridis_r", s=22)
+    fig.colorbar(points, ax=ax, label="expected test error [%] (mean over joints)")
     ax.plot(100 * chosen["peak_torque_share"], chosen["log_det"], "r*", ms=14, mfc="none", label="chosen")
     ax.set_xlabel("peak torque [% of the effort limit]")
     ax.set_ylabel("log det of the information matrix")
@@ -368,18 +376,19 @@ def excite_from_arguments(args, ddq_max, friction=None) -> int:
     given = {"n_harmonics": args.harmonics, "base_hz": args.base_hz, "margin": args.margin,
              "clearance_m": args.clearance, "ddq_max": ddq_max, "friction": friction}
     settings = ExcitationSettings(args.duration, **{k: v for k, v in given.items() if v is not None})
-    progress = EvaluationProgress(f"excite {args.urdf}", n_evals, enabled=False if args.quiet else None)
+    progress = EvaluationProgress(f"excite {args.urdf}", n_evals, enabled=False if args.quiet else None,
+                                  criterion=args.choose)
     problem, notes = excitation_problem(args.urdf, settings, progress=progress)
     for note in notes:
         print(note, file=sys.stderr)
-    plan = plan_excitation(problem, args.algorithm, n_evals, pop_size, args.seed, notes=notes)
+    plan = plan_excitation(problem, args.algorithm, n_evals, pop_size, args.seed, criterion=args.choose, notes=notes)
     write_plan(plan, args.out)
     s, row, check = problem.settings, plan.front.iloc[plan.chosen], plan.check
     print(f"{args.out}: {problem.robot.name}, {s.duration_s:g} s ({s.n_periods} x {s.period_s:g} s, {s.n_harmonics} "
           f"harmonics of {s.base_hz:g} Hz) at {CHECK_RATE_HZ:g} Hz; {plan.seconds:.1f} s, {n_evals} evaluations")
-    print(f"chosen: the most informative of {len(plan.front)} on the front that passes the check: log det "
-          f"{row['log_det']:.2f}, log10 cond {row['log10_cond']:.3f}, peak torque {100 * row['peak_torque_share']:.1f} "
-          f"% of the effort limit")
+    print(f"chosen: the best by {args.choose} of {len(plan.front)} on the front that passes the check: expected "
+          f"error {row['expected_error_percent']:.3g} %, log det {row['log_det']:.2f}, log10 cond "
+          f"{row['log10_cond']:.3f}, peak torque {100 * row['peak_torque_share']:.1f} % of the effort limit")
     print(f"check at {CHECK_RATE_HZ:g} Hz: peak velocity {100 * check['peak_velocity_share']:.1f} %, acceleration "
           f"{100 * check['peak_acceleration_share']:.1f} %, torque {100 * check['peak_torque_share']:.1f} % of the "
           f"limits; positions within the ranges; {check['colliding_samples']} colliding samples")
