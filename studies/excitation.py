@@ -110,7 +110,7 @@ def figure(table: pd.DataFrame, path: Path) -> None:
     from gfid_moo.study.figures import save_figure, subplots
 
     arms = list(dict.fromkeys(table["arm"]))
-    fig, axes = subplots(1, len(arms), figsize=(5.8 * len(arms), 4.4), squeeze=False)
+    fig, axes = subplots(1, len(arms), figsize=(5.8 * len(arms), 5.6), squeeze=False)
     for ax, name in zip(axes[0], arms):
         part = table[table["arm"] == name]
         for i, ((setting, fit), group) in enumerate(part.groupby(["setting", "fit"], sort=False)):
@@ -126,7 +126,7 @@ def figure(table: pd.DataFrame, path: Path) -> None:
         ax.set_xlabel("robot time [s]")
         ax.set_ylabel("mean relative RMS test error over joints [%]")
         ax.set_title(f"{name}: classical fit, random test path of seed {TEST_SEED}", fontsize=9)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     fig.tight_layout()
     save_figure(fig, path)
 
