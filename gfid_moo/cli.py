@@ -87,6 +87,13 @@ def cmd_simulate(args) -> int:
         if not (np.isfinite(args.log_rate_hz) and args.log_rate_hz > 0):
             raise UsageError(f"--log-rate-hz must be > 0, got {args.log_rate_hz}")
         rate = {"dt_s": 1.0 / args.log_rate_hz}
+    path, samples = None, args.samples if args.samples is not None else 55_000
+    if args.path is not None:
+        from gfid_moo.data.path_file import read_path_file
+
+        if args.test_path:
+            raise UsageError("--test-path is a random path of its own: give --path or --test-path, not both")
+        path, samples = read_path_file(args.path, robot, args.samples, rate.get("dt_s", 0.005))
     start = time.perf_counter()
     if args.test_path:
         if args.spikes or args.start_transient:
@@ -95,16 +102,18 @@ def cmd_simulate(args) -> int:
         if raw:
             raise UsageError("--test-path is exact (noise-free, analytic ddq, true torques): --raw, --jitter-ms and "
                              "--stale-fraction do not apply; simulate a raw test log with another --seed")
-        data = random_test_path(robot, n_samples=args.samples, seed=args.seed, **rate)
+        data = random_test_path(robot, n_samples=samples, seed=args.seed, **rate)
     elif raw:
         noise = NoiseModel() if not args.no_noise else NoiseModel.none()
-        data = simulate_log(robot, n_samples=args.samples, seed=args.seed, noise=noise,
+        data = simulate_log(robot, n_samples=samples, seed=args.seed, noise=noise,
                             jitter_s=args.jitter_ms / 1000, stale_fraction=args.stale_fraction,
-                            progress=Progress(f"simulate {robot.name}"), start_transient=args.start_transient, **rate)
+                            progress=Progress(f"simulate {robot.name}"), start_transient=args.start_transient,
+                            path=path, **rate)
     else:
         noise = NoiseModel() if not args.no_noise else NoiseModel.none()
-        data = simulate_pid(robot, n_samples=args.samples, seed=args.seed, noise=noise,
-                            progress=Progress(f"simulate {robot.name}"), start_transient=args.start_transient, **rate)
+        data = simulate_pid(robot, n_samples=samples, seed=args.seed, noise=noise,
+                            progress=Progress(f"simulate {robot.name}"), start_transient=args.start_transient,
+                            path=path, **rate)
     if args.spikes:
         from gfid_moo.data.faults import with_spikes
 
@@ -574,6 +583,13 @@ def cmd_control(args) -> int:
     return 0
 
 
+def cmd_excite(args) -> int:
+    """Plan the experiment (gfid_moo.search.excite): the most informative trajectory that meets every constraint."""
+    from gfid_moo.search.excite import excite_from_arguments
+
+    return excite_from_arguments(args, _per_joint(args.ddq_max, "--ddq-max"), _friction_terms(args.friction))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gfid-moo", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -582,7 +598,11 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--robot", default="scara",
                           help="scara | vertical_arm | random_scara:SEED | random_vertical_arm:SEED | ur5 | panda | "
                                "double_pendulum | asr_twodof | PATH.urdf")
-    simulate.add_argument("--samples", type=int, default=55_000)
+    simulate.add_argument("--samples", type=int, default=None,
+                          help="samples to log (default 55,000; with --path: the whole file)")
+    simulate.add_argument("--path", default=None,
+                          help="track this path file (t, q, dq, [ddq]; e.g. written by excite) instead of a random "
+                               "path; it must start at rest within the robot's ranges")
     simulate.add_argument("--seed", type=int, default=0)
     simulate.add_argument("--out", required=True, help="FILE.csv or FILE.parquet")
     simulate.add_argument("--no-noise", action="store_true", help="no measurement noise")
@@ -688,6 +708,43 @@ def build_parser() -> argparse.ArgumentParser:
     control.add_argument("--out", required=True, help="output folder: tracking.csv, tracking.json, tracking.png")
     control.add_argument("--json", action="store_true", help="print one JSON object")
     control.set_defaults(run=cmd_control)
+
+    from gfid_moo.problems import excitation as plan
+    from gfid_moo.robots.limits import DEFAULT_DDQ_MAX, PUBLISHED_DDQ_MAX
+    from gfid_moo.search.excite import DEFAULT_EVALS, DEFAULT_POP
+
+    excite = sub.add_parser("excite", help="plan the experiment: rest-to-rest Fourier trajectories within the URDF's "
+                                           "limits, free of collisions, informative for the classical fit")
+    excite.add_argument("--urdf", required=True, help="robot name (ur5, panda) or URDF file")
+    excite.add_argument("--duration", type=float, required=True, help="experiment length [s]: whole periods")
+    excite.add_argument("--harmonics", type=int, default=None,
+                        help=f"harmonics per joint (default {plan.DEFAULT_HARMONICS})")
+    excite.add_argument("--base-hz", type=float, default=None,
+                        help=f"base frequency [Hz] (default: the fewest whole periods of at most {plan.MAX_PERIOD_S:g} s)")
+    excite.add_argument("--margin", type=float, default=None,
+                        help=f"share of every limit kept free (default {plan.DEFAULT_MARGIN:g})")
+    excite.add_argument("--clearance", type=float, default=None,
+                        help=f"least distance between convex hulls of the collision meshes [m] (default "
+                             f"{plan.DEFAULT_CLEARANCE_M:g})")
+    excite.add_argument("--ddq-max", default=None,
+                        help=f"acceleration limit [rad/s^2 | m/s^2]: a value or one per joint (a URDF has none; default: "
+                             f"the maker's for {', '.join(PUBLISHED_DDQ_MAX)}, else {DEFAULT_DDQ_MAX['revolute']:g} | "
+                             f"{DEFAULT_DDQ_MAX['prismatic']:g})")
+    excite.add_argument("--friction", default=None,
+                        help="friction columns of the classical fit the experiment is for (default "
+                             "viscous,coulomb,offset)")
+    excite.add_argument("--algorithm", default="nsga2", help="nsga2 | agemoea2 | smsemoa (the trade-off)")
+    excite.add_argument("--choose", choices=("expected_error", "log_det"), default="expected_error",
+                        help="most informative: the lowest expected test error of the classical fit (default) or the "
+                             "largest log det (D-optimal); the search refines the front's end by it")
+    excite.add_argument("--evals", type=int, default=None, help=f"budget of evaluations (default {DEFAULT_EVALS})")
+    excite.add_argument("--pop-size", type=int, default=None, help=f"(default {DEFAULT_POP})")
+    excite.add_argument("--seed", type=int, default=0)
+    excite.add_argument("--out", required=True,
+                        help="trajectory file (.csv, .csv.gz, .parquet: t, q, dq, ddq at 1 kHz); beside it "
+                             "NAME_front.csv, NAME_front.png and NAME.json")
+    excite.add_argument("--quiet", action="store_true", help="no progress lines")
+    excite.set_defaults(run=cmd_excite)
 
     from gfid_moo.study.runner import add_study_arguments, cmd_study
 
