@@ -6,7 +6,8 @@ The files of studies/data/kinova_gen3/ as published (README there), read with a 
 prepared as problems/real_arm.toml says; training on six files, test on two trajectories that occur in no
 training file. Per joint with a torque sensor (joint 7 has none), the relative RMS error on both test
 trajectories of: the URDF's model (no fit), the classical fit (base parameters + viscous friction + offsets by
-plain least squares on all training samples, as `gfid-moo baseline` fits it, and with Coulomb friction too), the consistent fit (every body's parameters, regularised
+plain least squares on all training samples, as `gfid-moo baseline` fits it, and with Coulomb friction too; each
+also with the robust weights identify's fits use), the consistent fit (every body's parameters, regularised
 toward the URDF, gamma by leave-one-file-out) and the model `identify` chooses with real_arm.toml (NSGA-II).
 Each model's mass matrix is checked at 300 random states within the URDF's limits. Writes kinova_gen3.md,
 .csv, .json and kinova_gen3_torques.png (measured against predicted torque on the test trajectories).
@@ -66,9 +67,10 @@ def run(evals: int) -> dict:
     for label, friction in (("classical: viscous, offset", ("viscous", "offset")),
                             ("classical: viscous, Coulomb, offset", ("viscous", "coulomb", "offset"))):
         classical = load_structure("rigid_body", data.n_joints, str(DATA / "gen3.urdf"), friction)
-        fit = fit_constants(classical, built.data.with_weight(None), joint_weights=measured,
-                            min_norm=True)  # as `baseline` fits it: every training sample, unweighted
-        models[label] = constant_model(classical, fit.x_, *ranges)
+        for weights, suffix in ((None, ""), (built.data.weight, " (robust weights of identify)")):
+            fit = fit_constants(classical, built.data.with_weight(weights), joint_weights=measured,
+                                min_norm=True)  # unweighted: as `baseline` fits it
+            models[label + suffix] = constant_model(classical, fit.x_, *ranges)
     models["consistent fit (backbone, no FLS)"] = built.problem.constant_model()
     models["chosen model (identify, real_arm.toml)"] = result.model
     errors, checks, predicted = {}, {}, {}
