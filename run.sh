@@ -4,7 +4,8 @@
 # evolved against least-squares consequents (results/paper_ga; finished runs are kept), then the
 # generalisation benchmark on robots drawn at random (results/generalisation; finished cases are kept), then
 # raw logs of arms with nonlinear friction: classical fit against the fuzzy-augmented backbone (results/real_robots),
-# then tracking with the identified models' feedforward (results/control).
+# the real Kinova Gen3 logs (results/real_robots/kinova_gen3.*), planned excitation against random paths
+# (results/excitation), then tracking with the identified models' feedforward (results/control).
 # ./run.sh --quick runs only the short variant of the comparison study (results/paper_study_quick).
 source "$(dirname "$0")/venv.sh"
 cd "$root"
@@ -24,5 +25,6 @@ if [ ${#quick[@]} -eq 0 ]; then
     python studies/generalisation.py
     python studies/real_robots.py
     python studies/kinova_gen3.py
+    python studies/excitation.py
     python studies/control.py
 fi
