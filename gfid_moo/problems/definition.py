@@ -142,8 +142,8 @@ class ProblemDefinition:
                                 "cross-validation), the search fitting the other unknowns to what it leaves; "
                                 "least_squares = the base parameters by least squares in every fit")
     robust: str = setting("identification.robust", "tukey", str, ROBUST_LOSSES,
-                          doc="tukey: every fit weighs each equation by Tukey's biweight of its residual against the "
-                              "residual's running median (a glitch, spike or transient gets 0); off: all alike")
+                          doc="tukey: every fit weighs each equation by Tukey's biweight of its residual under a Huber fit "
+                              "of the constants (a glitch, spike or transient gets 0); off: all alike")
     torque_floor: float = setting("data.torque_floor", DEFAULT_TORQUE_FLOOR, float,
                                   doc="on a backbone, a torque column whose standard deviation over the data is "
                                       "below this share of the URDF model's there holds no measurement")
