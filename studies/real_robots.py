@@ -75,6 +75,7 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
     from gfid_moo.greybox.structure import load_structure
     from gfid_moo.identification.least_squares import fit_constants, fit_constants_weighted
     from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.errors import SearchError
     from gfid_moo.search.identify import identify
 
     start = time.perf_counter()
@@ -106,8 +107,16 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
                 "classical: viscous, Coulomb, offset"
             models[constants_label] = percent(fit_constants(built.problem.layout.structure, built.labelled)
                                               .predict(test), test.tau)
-            result = identify(built.problem, "nsga2", 0, evals, 100, **{**built.parts(), "test": test})
-            models[label] = result.chosen_errors()["test"]
+            try:
+                result = identify(built.problem, "nsga2", 0, evals, 100, **{**built.parts(), "test": test})
+            except SearchError as err:  # no member of a data-only structure is a physical robot: say so, show it
+                print(f"{case}, {label}: {err}; chosen again without the check", file=sys.stderr)
+                notes = {**notes, label: f"{err}: chosen without the mass-matrix check"}
+                result = identify(built.problem, "nsga2", 0, evals, 100,
+                                  **{**built.parts(), "test": test, "positive_definite": False})
+                models[f"{label}, no positive definite model"] = result.chosen_errors()["test"]
+            else:
+                models[label] = result.chosen_errors()["test"]
             fronts[label] = {"fls": result.model.fls_names, "front": result.pareto_table().to_dict(orient="list")}
             seconds[label] = time.perf_counter() - tick
         backbone = built.problem.layout.structure
@@ -164,13 +173,18 @@ def main(argv=None) -> int:
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.study.analysis import write_frame
 
-    runs = []
+    runs = {}
     with tempfile.TemporaryDirectory() as folder:
         for case in args.only or list(CASES):
             print(f"[{time.strftime('%H:%M:%S')}] {case}", file=sys.stderr, flush=True)
             run = run_arm(case, args.evals, Path(folder))
             write_text_atomic(args.out / "runs" / f"{case}.json", json.dumps(run, indent=1) + "\n")
-            runs.append(run)
+            runs[case] = run
+    for case in CASES:  # --only: the other cases' tables from their kept runs
+        kept = args.out / "runs" / f"{case}.json"
+        if case not in runs and kept.exists():
+            runs[case] = json.loads(kept.read_text())
+    runs = [runs[case] for case in CASES if case in runs]
     summary = {}
     for run in runs:
         frame = table(run)
