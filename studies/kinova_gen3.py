@@ -67,9 +67,8 @@ def run(evals: int) -> dict:
     for label, friction in (("classical: viscous, offset", ("viscous", "offset")),
                             ("classical: viscous, Coulomb, offset", ("viscous", "coulomb", "offset"))):
         classical = load_structure("rigid_body", data.n_joints, str(DATA / "gen3.urdf"), friction)
-        for weights, suffix in ((None, ""), (built.data.weight, " (robust weights of identify)")):
-            fit = fit_constants(classical, built.data.with_weight(weights), joint_weights=measured,
-                                min_norm=True)  # unweighted: as `baseline` fits it
+        for weights, suffix in ((None, ""), (built.data.weight, " (robust weights of identify)")):  # None: as baseline
+            fit = fit_constants(classical, built.data.with_weight(weights), joint_weights=measured, min_norm=True)
             models[label + suffix] = constant_model(classical, fit.x_, *ranges)
     models["consistent fit (backbone, no FLS)"] = built.problem.constant_model()
     models["chosen model (identify, real_arm.toml)"] = result.model
