@@ -6,25 +6,33 @@
 # raw logs of arms with nonlinear friction: classical fit against the fuzzy-augmented backbone (results/real_robots),
 # the real Kinova Gen3 logs (results/real_robots/kinova_gen3.*), planned excitation against random paths
 # (results/excitation), then tracking with the identified models' feedforward (results/control).
+# Every study keeps its finished runs (results/*/runs) and reuses them while their settings, inputs and the
+# package's code are unchanged; ./run.sh --fresh makes them all again. Last, results/README.md is generated.
 # ./run.sh --quick runs only the short variant of the comparison study (results/paper_study_quick).
 source "$(dirname "$0")/venv.sh"
 cd "$root"
 quick=()
+fresh=()
 for arg in "$@"; do
     case "$arg" in
         --quick) quick=(--quick) ;;
-        *) echo "usage: ./run.sh [--quick]" >&2; exit 2 ;;
+        --fresh) fresh=(--fresh) ;;
+        *) echo "usage: ./run.sh [--quick] [--fresh]" >&2; exit 2 ;;
     esac
 done
-if [ ${#quick[@]} -eq 0 ]; then
-    python studies/preprocessing.py
+if [ ${#quick[@]} -ne 0 ]; then
+    gfid-moo study studies/paper_study.toml --quick "${fresh[@]}"
+    exit
 fi
-gfid-moo study studies/paper_study.toml "${quick[@]}"
-if [ ${#quick[@]} -eq 0 ]; then
-    python studies/paper_ga.py
-    python studies/generalisation.py
-    python studies/real_robots.py
-    python studies/kinova_gen3.py
-    python studies/excitation.py
-    python studies/control.py
-fi
+start=$SECONDS
+steps=(preprocessing paper_study paper_ga generalisation real_robots kinova_gen3 excitation control summary)
+for k in "${!steps[@]}"; do
+    step=${steps[$k]}
+    echo "[run.sh $((k + 1))/${#steps[@]}, $((SECONDS - start)) s] $step" >&2
+    case "$step" in
+        paper_study) gfid-moo study studies/paper_study.toml "${fresh[@]}" ;;
+        preprocessing|summary) python "studies/$step.py" ;;
+        *) python "studies/$step.py" "${fresh[@]}" ;;
+    esac
+done
+echo "[run.sh] done in $((SECONDS - start)) s; the summary: results/README.md" >&2

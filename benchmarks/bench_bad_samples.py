@@ -1,5 +1,6 @@
-"""A few bad samples: the test error of identifications of faulty logs, with robust weights and without them
-(identification.robust = "off", the baseline, in the same run), against the clean log and the true model's floor.
+"""A few bad samples: the test error of identifications of faulty logs, with robust weights ("reject", the
+default, and "tukey") and without them (identification.robust = "off"), in the same run, against the clean log
+(with "reject") and the true model's floor.
 
     python benchmarks/bench_bad_samples.py [--evals 10000] [--seed 7]
 
@@ -66,9 +67,9 @@ def main() -> None:
                 if data is None:
                     data = simulate_pid(robot, n_samples=20_000, seed=args.seed, noise=NoiseModel(),
                                         start_transient=True)
-                for robust in ("off", "tukey"):
+                for robust in ("off", "tukey", "reject"):
                     errors, seconds, left_out = identify_case(problem_file, data, test, robust, args.evals)
-                    if log == "clean" and robust == "tukey":
+                    if log == "clean" and robust == "reject":
                         reference = errors
                     to_clean = " ".join(f"{v:.2f}" for v in errors / reference) if reference is not None else "-"
                     print(f"{label:6s} {log:16s} {robust:7s} {seconds:8.1f} {left_out:8d}  "

@@ -1,4 +1,4 @@
-"""Control study: is the identified model good for control? (issue 12)
+"""Control study: is the identified model good for control?
 
     python studies/control.py [--out results/control] [--evals 10000]
 
@@ -66,14 +66,14 @@ def identify_case(name: str, evals: int, folder: Path) -> None:
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.greybox.model_file import save_model
     from gfid_moo.problems.definition import ProblemDefinition
-    from gfid_moo.search.identify import identify, member_errors
+    from gfid_moo.search.identify import Heartbeat, identify, member_errors
 
     start = time.perf_counter()
     definition = replace(ProblemDefinition.from_toml(ROOT / "problems" / CASES[name][1]), label=name)
     with threadpool_limits(1):
         built = definition.build()
         problem = built.problem
-        result = identify(problem, "nsga2", 0, evals, 100, **built.parts())
+        result = identify(problem, "nsga2", 0, evals, 100, callback=Heartbeat(name, evals), **built.parts())
         constants = problem.constant_model()
         constants_test = member_errors([constants], {"test": built.test}).iloc[0].tolist()
     case = {"settings": settings(name, evals), "fls": result.model.fls_names,
@@ -110,6 +110,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "control")
     parser.add_argument("--evals", type=int, default=10_000)
+    parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
     parser.add_argument("--case", default=None, help=argparse.SUPPRESS)  # identify one case, in this process
     args = parser.parse_args(argv)
     from gfid_moo.atomic import write_text_atomic
@@ -122,7 +123,8 @@ def main(argv=None) -> int:
     cases = {}
     for i, name in enumerate(CASES):
         case_file = args.out / "runs" / name / "case.json"
-        if not (case_file.exists() and json.loads(case_file.read_text())["settings"] == settings(name, args.evals)):
+        if args.fresh or not (case_file.exists()
+                              and json.loads(case_file.read_text())["settings"] == settings(name, args.evals)):
             print(f"[{time.strftime('%H:%M:%S')}] {i + 1}/{len(CASES)} identify {name}", file=sys.stderr, flush=True)
             done = subprocess.run([sys.executable, __file__, "--case", name, "--out", str(args.out),
                                    "--evals", str(args.evals)])

@@ -1,9 +1,9 @@
-"""Planned excitation against random paths (issue 21): the classical fit's test error against robot time.
+"""Planned excitation against random paths: the test error against robot time.
 
-    python studies/excitation.py [--out results/excitation] [--evals 12000] [--seeds 3] [--workers 2]
+    python studies/excitation.py [--out results/excitation] [--evals 12000] [--seeds 3] [--workers 2] [--fresh]
 
 Two arms of example-robot-data (UR5, Panda), each in two settings: `simulate`'s (the URDF's viscous friction,
-its sensor noise: the setting of the issue's targets) and with Coulomb and Stribeck friction drawn as
+its sensor noise) and with Coulomb and Stribeck friction drawn as
 studies/real_robots.py draws them (`arm_with_friction`, the same seeds). Per arm and setting, one plan
 (`gfid-moo excite --duration 20 --seed 0`, the arm's own friction in its torque limits); its 10 s period once,
 twice and four times is the plan for 10, 20 and 40 s (`excite` with the same seed plans the same period for
@@ -12,8 +12,9 @@ its trajectory file (as `simulate --path`), against `simulate`'s random paths of
 noise (and random path) seeds 0..S-1, logged every 5 ms with the sensor noise. The classical fit
 (`baseline --friction viscous`: least squares of the URDF's base parameters and viscous friction; with Coulomb
 and Stribeck friction also with Coulomb and offset columns, baseline's default) is tested on the random test
-path of seed 9 (10,000 samples at 5 ms, noise-free, the arm's friction included). The backbone + FLS model of
-problems/real_arm.toml is left out (run time).
+path of seed 9 (10,000 samples at 5 ms, noise-free, the arm's friction included). With Coulomb and Stribeck
+friction, the backbone + FLS model of problems/real_arm.toml (NSGA-II, 10,000 evaluations, seed 0) is identified
+from 20 s of the plan and 60 s of the random path (noise seed 0).
 """
 from __future__ import annotations
 
@@ -40,6 +41,7 @@ PLAN_S = 20.0
 DT_S = 0.005
 TEST_SEED, TEST_SAMPLES = 9, 10_000
 FITS = {"viscous": ("viscous",), "viscous, Coulomb, offset": ("viscous", "coulomb", "offset")}
+FLS_FIT, FLS_PATHS, FLS_EVALS = "backbone + FLS (real_arm.toml)", (("planned", 20.0), ("random", 60.0)), 10_000
 
 
 def arm(name: str, setting: str):
@@ -50,6 +52,20 @@ def arm(name: str, setting: str):
     from real_robots import arm_with_friction
 
     return arm_with_friction(name, ARMS[name])
+
+
+def case_settings(name: str, setting: str, evals: int, seeds: int) -> dict:
+    """What a case's run depends on: the study's constants, the arm's friction draw and the code."""
+    from real_robots import FRICTION_EPS, FRICTION_RANGES
+
+    from gfid_moo.study.kept import run_settings
+
+    return run_settings([ROOT / "problems" / "real_arm.toml"], arm=name, setting=setting, evals=evals, seeds=seeds,
+                        friction_seed=ARMS[name],
+                        friction_ranges=FRICTION_RANGES if setting != "simulate" else None,
+                        friction_eps=FRICTION_EPS if setting != "simulate" else None, planned_s=PLANNED_S,
+                        random_s=RANDOM_S, plan_s=PLAN_S, dt_s=DT_S, test=[TEST_SEED, TEST_SAMPLES], fits=FITS,
+                        fls=[FLS_PATHS, FLS_EVALS] if setting != "simulate" else None)
 
 
 def run_case(name: str, setting: str, evals: int, seeds: int, folder: str) -> dict:
@@ -87,6 +103,8 @@ def run_case(name: str, setting: str, evals: int, seeds: int, folder: str) -> di
                         rows.append({"arm": name, "setting": setting, "fit": label, "path": kind,
                                      "seconds": duration, "seed": seed, "mean": float(np.mean(errors)),
                                      **{f"j{j + 1}": float(e) for j, e in enumerate(errors)}})
+        if setting != "simulate":
+            rows += fls_rows(name, setting, robot, planned, test)
         floor = joint_errors(robot.true_torque(test.q, test.dq, test.ddq), test)
         record = summary(plan)
         record.pop("trajectory")
@@ -95,6 +113,31 @@ def run_case(name: str, setting: str, evals: int, seeds: int, folder: str) -> di
                 "total_s": round(time.perf_counter() - start, 1), "plan": record, "rows": rows,
                 "true_model_floor": floor.tolist(),
                 "front": front.drop(columns=[c for c in front.columns if c.startswith("x")]).to_dict(orient="list")}
+
+
+def fls_rows(name: str, setting: str, robot, planned, test) -> list[dict]:
+    """The backbone + FLS model (problems/real_arm.toml, NSGA-II, FLS_EVALS evaluations, seed 0) of FLS_PATHS."""
+    from dataclasses import replace
+
+    from gfid_moo.data.simulation import simulate_pid
+    from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.problems.greybox_fuzzy import joint_errors
+    from gfid_moo.search.identify import Heartbeat, identify
+
+    definition = replace(ProblemDefinition.from_toml(ROOT / "problems" / "real_arm.toml"), structure_robot=name,
+                         label=f"{name}_{setting}")
+    rows = []
+    for kind, duration in FLS_PATHS:
+        path = planned.repeated(duration) if kind == "planned" else None
+        data = simulate_pid(robot, n_samples=int(round(duration / DT_S)), seed=0, path=path)
+        built = definition.build(data)
+        model = identify(built.problem, "nsga2", 0, FLS_EVALS, 100, callback=Heartbeat(
+            f"{name}, {setting}, {kind} {duration:g} s", FLS_EVALS), **built.parts()).model
+        errors = joint_errors(model.predict(test), test)
+        rows.append({"arm": name, "setting": setting, "fit": FLS_FIT, "path": kind, "seconds": duration, "seed": 0,
+                     "mean": float(np.mean(errors)), "fls": model.fls_names,
+                     **{f"j{j + 1}": float(e) for j, e in enumerate(errors)}})
+    return rows
 
 
 def errors_table(rows: list[dict]) -> pd.DataFrame:
@@ -125,7 +168,7 @@ def figure(table: pd.DataFrame, path: Path) -> None:
         ax.set_xticklabels(["10", "20", "40", "60", "180"])
         ax.set_xlabel("robot time [s]")
         ax.set_ylabel("mean relative RMS test error over joints [%]")
-        ax.set_title(f"{name}: classical fit, random test path of seed {TEST_SEED}", fontsize=9)
+        ax.set_title(f"{name}: test error on the random test path of seed {TEST_SEED}", fontsize=9)
         ax.legend(fontsize=6.5, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     fig.tight_layout()
     save_figure(fig, path)
@@ -138,22 +181,26 @@ def main(argv=None) -> int:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--only", nargs="*", default=None, choices=list(ARMS))
+    parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
     args = parser.parse_args(argv)
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.study.analysis import write_frame
+    from gfid_moo.study.kept import keep_run, kept_run
 
     start = time.perf_counter()
     cases = [(name, setting) for name in (args.only or list(ARMS)) for setting in SETTINGS]
+    path = {case: args.out / "runs" / f"{case[0]}_{case[1]}.json" for case in cases}
+    settings = {case: case_settings(*case, args.evals, args.seeds) for case in cases}
+    kept = {case: kept_run(path[case], settings[case], args.fresh) for case in cases}
+    todo = [case for case in cases if kept[case] is None]
     with tempfile.TemporaryDirectory() as folder, ProcessPoolExecutor(max_workers=args.workers) as pool:
-        futures = [pool.submit(run_case, name, setting, args.evals, args.seeds, folder) for name, setting in cases]
-        runs = []
-        for future in futures:
+        futures = {case: pool.submit(run_case, *case, args.evals, args.seeds, folder) for case in todo}
+        for i, (case, future) in enumerate(futures.items()):
             run = future.result()
-            print(f"[{time.strftime('%H:%M:%S')}] {run['arm']}, {run['setting']}: {run['total_s']} s", file=sys.stderr,
-                  flush=True)
-            write_text_atomic(args.out / "runs" / f"{run['arm']}_{run['setting']}.json",
-                              json.dumps(run, indent=1) + "\n")
-            runs.append(run)
+            print(f"[{time.strftime('%H:%M:%S')}] {i + 1}/{len(todo)} {run['arm']}, {run['setting']}: "
+                  f"{run['total_s']} s", file=sys.stderr, flush=True)
+            kept[case] = keep_run(path[case], settings[case], run)
+    runs = [kept[case] for case in cases]
     table = errors_table([row for run in runs for row in run["rows"]])
     machine = f"{platform.machine()}, python {platform.python_version()}"
     write_frame(table, args.out / "errors", title=f"classical fit, mean relative RMS test error over joints [%] "

@@ -1,4 +1,4 @@
-"""Generalisation benchmark: identification on robots no setting was tuned on (issue 8).
+"""Generalisation benchmark: identification on robots no setting was tuned on.
 
     python studies/generalisation.py [--out results/generalisation] [--evals 10000] [--only NAME ...]
 
@@ -70,7 +70,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
     from threadpoolctl import threadpool_limits
 
     from gfid_moo.identification.base_parameters import fit_base_parameters
-    from gfid_moo.search.identify import identify, member_errors
+    from gfid_moo.search.identify import Heartbeat, identify, member_errors
     from gfid_moo.problems.definition import ProblemDefinition
     from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
     from gfid_moo.robots import load_robot
@@ -81,7 +81,8 @@ def run_case(name: str, case: dict, evals: int) -> dict:
     with threadpool_limits(1):
         built = definition.build()
         problem, test = built.problem, built.test
-        result = identify(problem, "nsga2", 0, evals, 100, **{**built.parts(), "test": test})
+        result = identify(problem, "nsga2", 0, evals, 100, callback=Heartbeat(name, evals),
+                          **{**built.parts(), "test": test})
         constants = member_errors([problem.constant_model()], {"test": test}).iloc[0].tolist()
         floor = fit_base_parameters(load_robot(case["robot"]), built.labelled).predict(test)
     return {
@@ -139,6 +140,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "generalisation")
     parser.add_argument("--evals", type=int, default=10_000)
+    parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
     parser.add_argument("--only", nargs="*", default=None, help="run only these cases (names as in the table)")
     parser.add_argument("--case", default=None, help=argparse.SUPPRESS)  # one case, in this process
     args = parser.parse_args(argv)
@@ -157,7 +159,8 @@ def main(argv=None) -> int:
         parser.error(f"unknown cases {unknown}; known: {list(family)}")
     for i, name in enumerate(names):
         path = runs_dir / f"{name}.json"
-        if path.exists() and json.loads(path.read_text())["settings"] == settings(family[name], args.evals):
+        if not args.fresh and path.exists() and json.loads(path.read_text())["settings"] == settings(family[name],
+                                                                                                    args.evals):
             continue
         print(f"[{time.strftime('%H:%M:%S')}] {i + 1}/{len(names)} {name}", file=sys.stderr, flush=True)
         done = subprocess.run([sys.executable, __file__, "--case", name, "--out", str(args.out),

@@ -1,6 +1,6 @@
 """Real logs of a Kinova Gen3: the URDF model, the classical fit, the consistent fit and the chosen model.
 
-    python studies/kinova_gen3.py [--out results/real_robots] [--evals 10000]
+    python studies/kinova_gen3.py [--out results/real_robots] [--evals 10000] [--fresh]
 
 The files of studies/data/kinova_gen3/ as published (README there), read with a column map and t in ms,
 prepared as problems/real_arm.toml says; training on six files, test on two trajectories that occur in no
@@ -9,7 +9,9 @@ trajectories of: the URDF's model (no fit), the classical fit (base parameters +
 plain least squares on all training samples, as `gfid-moo baseline` fits it, and with Coulomb friction too; each
 also with the robust weights identify's fits use), the consistent fit (every body's parameters, regularised
 toward the URDF, gamma by leave-one-file-out) and the model `identify` chooses with real_arm.toml (NSGA-II).
-Each model's mass matrix is checked at 300 random states within the URDF's limits. Writes kinova_gen3.md,
+Each model's mass matrix is checked at 300 random states within the URDF's limits. Two in-sample rows per test
+file say whether one model explains that file at all: the classical fit on the file alone, and the consistent fit
+on the training files with that file. Writes kinova_gen3.md,
 .csv, .json and kinova_gen3_torques.png (measured against predicted torque on the test trajectories).
 """
 from __future__ import annotations
@@ -32,6 +34,7 @@ TRAINING = ("RecordTrajectory_quadratic", "opti_traj_testing1", "joint_2_trapez"
 TESTS = ("opti_traj_testing2", "RunTrajectory1")
 COLUMNS = {"t": "Time", "q": "Position{i}", "dq": "Velocity{i}", "tau": "Torque{i}"}
 TIME_SCALE = 0.001  # the files' t is the sample index at 1 kHz
+SHOWN = ("classical: viscous, offset", "consistent fit (backbone, no FLS)", "chosen model (identify, real_arm.toml)")
 
 
 def definition():
@@ -48,7 +51,7 @@ def run(evals: int) -> dict:
     from gfid_moo.identification.backbone import urdf_torque
     from gfid_moo.identification.least_squares import fit_constants
     from gfid_moo.problems.greybox_fuzzy import joint_errors
-    from gfid_moo.search.identify import identify
+    from gfid_moo.search.identify import Heartbeat, identify
 
     start = time.perf_counter()
     problem_definition = definition()
@@ -58,7 +61,8 @@ def run(evals: int) -> dict:
     tests = {name: problem_definition.read_test(DATA / f"{name}.csv.gz", data.n_joints).with_measured(
         built.data.measured) for name in TESTS}
     tick = time.perf_counter()
-    result = identify(built.problem, "nsga2", 0, evals, 100, **built.parts())
+    result = identify(built.problem, "nsga2", 0, evals, 100, callback=Heartbeat("kinova_gen3", evals),
+                      **built.parts())
     seconds["search and choice"] = time.perf_counter() - tick
     structure = built.problem.layout.structure
     measured = built.data.measured.astype(float)
@@ -73,6 +77,8 @@ def run(evals: int) -> dict:
     models["consistent fit (backbone, no FLS)"] = built.problem.constant_model()
     models["chosen model (identify, real_arm.toml)"] = result.model
     errors, checks, predicted = {}, {}, {}
+    errors.update(in_sample_bounds(problem_definition, built, tests, classical=load_structure(
+        "rigid_body", data.n_joints, str(DATA / "gen3.urdf"), ("viscous", "offset"))))
     for label, model in models.items():
         predict = (lambda d: urdf_torque(structure, d)) if model is None else model.predict
         predicted[label] = {name: predict(test) for name, test in tests.items()}
@@ -86,7 +92,32 @@ def run(evals: int) -> dict:
             "backbone": built.backbone.report(), "errors": errors, "mass_matrix": checks,
             "seconds": {k: round(v, 1) for k, v in seconds.items()},
             "peak_memory_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
-            "_predicted": predicted, "_tests": tests}
+            "figure": {"joints": [j for j, m in enumerate(measured) if m],
+                       "t_s": {name: (t.t_s - t.t_s[0]).round(4).tolist() for name, t in tests.items()},
+                       "measured": {name: t.tau.round(4).tolist() for name, t in tests.items()},
+                       "predicted": {label: {name: p.round(4).tolist() for name, p in predicted[label].items()}
+                                     for label in SHOWN}}}
+
+
+def in_sample_bounds(problem_definition, built, tests: dict, classical) -> dict:
+    """Whether one model of the structure explains a test file at all: the classical fit on that file alone,
+    and the consistent fit (unweighted) on the training files and that file, both scored on that file."""
+    from gfid_moo.greybox.model_file import constant_model
+    from gfid_moo.identification.backbone import fit_backbone
+    from gfid_moo.identification.least_squares import fit_constants
+    from gfid_moo.problems.greybox_fuzzy import joint_errors
+
+    measured = built.data.measured
+    alone, joined = {}, {}
+    for name, test in tests.items():
+        fit = fit_constants(classical, test, joint_weights=measured.astype(float), min_norm=True)
+        alone[name] = joint_errors(constant_model(classical, fit.x_, *built.joint_range).predict(test), test).tolist()
+        data, _ = problem_definition.read_data([DATA / f"{n}.csv.gz" for n in TRAINING + (name,)])
+        data = data.with_measured(measured).with_weight(None)
+        backbone = fit_backbone(built.backbone.structure, data, joint_weights=problem_definition.joint_weights)
+        joined[name] = joint_errors(backbone.constant_model().predict(test), test).tolist()
+    return {"in-sample: classical (viscous, offset) fitted on this test file alone": alone,
+            "in-sample: consistent fit on the training files and this test file": joined}
 
 
 def table(record: dict) -> pd.DataFrame:
@@ -107,17 +138,17 @@ def figure(record: dict, path: Path) -> None:
     """Measured against predicted torque over time on both test trajectories, joints with a sensor."""
     from gfid_moo.study.figures import save_figure, subplots
 
-    shown = ("classical: viscous, offset", "consistent fit (backbone, no FLS)", "chosen model (identify, real_arm.toml)")
-    joints = [j for j, m in enumerate(next(iter(record["_tests"].values())).measured) if m]
-    fig, axes = subplots(len(joints), len(record["_tests"]), figsize=(6.5 * len(record["_tests"]), 1.9 * len(joints)),
+    shown = record["figure"]
+    joints = shown["joints"]
+    fig, axes = subplots(len(joints), len(shown["t_s"]), figsize=(6.5 * len(shown["t_s"]), 1.9 * len(joints)),
                          squeeze=False, sharex="col")
-    for column, (name, test) in enumerate(record["_tests"].items()):
-        t = test.t_s - test.t_s[0]
+    for column, (name, t) in enumerate(shown["t_s"].items()):
+        measured = np.asarray(shown["measured"][name])
         for row, j in enumerate(joints):
             ax = axes[row, column]
-            ax.plot(t, test.tau[:, j], "k", lw=1.6, label="measured")
-            for label, style in zip(shown, ("--", "-", ":")):
-                ax.plot(t, record["_predicted"][label][name][:, j], style, lw=1.0, label=label)
+            ax.plot(t, measured[:, j], "k", lw=1.6, label="measured")
+            for label, style in zip(SHOWN, ("--", "-", ":")):
+                ax.plot(t, np.asarray(shown["predicted"][label][name])[:, j], style, lw=1.0, label=label)
             ax.set_ylabel(f"tau{j + 1} [N m]", fontsize=8)
             if row == 0:
                 ax.set_title(f"{name} (test)", fontsize=9)
@@ -131,15 +162,24 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "real_robots")
     parser.add_argument("--evals", type=int, default=10_000)
+    parser.add_argument("--fresh", action="store_true", help="rerun though the kept run is still valid")
     args = parser.parse_args(argv)
     from threadpoolctl import threadpool_limits
 
     from gfid_moo.atomic import json_text, write_text_atomic
     from gfid_moo.study.analysis import write_frame
+    from gfid_moo.study.kept import keep_run, kept_run, run_settings
 
-    print(f"[{time.strftime('%H:%M:%S')}] kinova_gen3", file=sys.stderr, flush=True)
-    with threadpool_limits(1):
-        record = run(args.evals)
+    inputs = [ROOT / "problems" / "real_arm.toml", DATA / "gen3.urdf",
+              *(DATA / f"{name}.csv.gz" for name in TRAINING + TESTS)]
+    settings = run_settings(inputs, evals=args.evals, training=list(TRAINING), tests=list(TESTS), columns=COLUMNS,
+                            time_scale=TIME_SCALE)
+    path = args.out / "runs" / "kinova_gen3.json"
+    record = kept_run(path, settings, args.fresh)
+    if record is None:
+        print(f"[{time.strftime('%H:%M:%S')}] kinova_gen3", file=sys.stderr, flush=True)
+        with threadpool_limits(1):
+            record = keep_run(path, settings, run(args.evals))
     frame = table(record)
     write_frame(frame, args.out / "kinova_gen3", title=(
         f"Kinova Gen3, real logs: relative RMS test error per joint [%] (joint 7: no torque measurement), "
@@ -147,7 +187,7 @@ def main(argv=None) -> int:
         f"NSGA-II, {record['evals']} evaluations)"))
     figure(record, args.out / "kinova_gen3_torques.png")
     write_text_atomic(args.out / "kinova_gen3.json",
-                      json_text({k: v for k, v in record.items() if not k.startswith("_")}, indent=1) + "\n")
+                      json_text({k: v for k, v in record.items() if k not in ("figure", "settings")}, indent=1) + "\n")
     print(frame.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     return 0
 

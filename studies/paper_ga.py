@@ -1,4 +1,4 @@
-"""The paper's GA finds its FLSs, and what the hybrid buys (issue 12).
+"""The paper's GA finds its FLSs, and what the hybrid buys.
 
     python studies/paper_ga.py [--out results/paper_ga] [--seeds 11] [--evolve-evals 300000] [--lsq-evals 5000]
 
@@ -10,8 +10,8 @@ set, 11 seeds, in two modes that minimise the same objective (eq. 11 on the fit 
 Per run: the best error after every generation, the chosen model (simplest within 5 % of the best validation
 error, refitted on training + validation), its FLSs and their inputs, and its relative RMS error per joint on the
 test path (another random path, true torques). Then: the median and IQR curves of the best error against
-evaluations, the evaluations each run needs to reach the evolve mode's median final best error, and the
-targets of issue 12 in summary.json. Runs are kept in OUT/runs/ (delete them to run again).
+evaluations, the evaluations each run needs to reach the evolve mode's median final best error, and
+its targets in summary.json. Runs are kept in OUT/runs/ (--fresh runs them again).
 """
 from __future__ import annotations
 
@@ -152,6 +152,7 @@ def main(argv=None) -> int:
     parser.add_argument("--evolve-evals", type=int, default=300_000)
     parser.add_argument("--lsq-evals", type=int, default=5_000)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--fresh", action="store_true", help="rerun the kept runs too")
     args = parser.parse_args(argv)
     from gfid_moo.atomic import write_text_atomic
 
@@ -160,7 +161,7 @@ def main(argv=None) -> int:
     for mode in MODES:
         for seed in range(args.seeds):
             path = _run_file(args.out, mode, seed)
-            if path.exists():
+            if path.exists() and not args.fresh:
                 run = json.loads(path.read_text())
                 if run["n_evals"] == budget[mode]:
                     runs.append(run)

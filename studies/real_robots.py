@@ -1,6 +1,6 @@
-"""Real robots (issue 9): raw logs with a known answer, the classical fit, and the backbone with FLS terms.
+"""Real robots: raw logs with a known answer, the classical fit, and the backbone with FLS terms.
 
-    python studies/real_robots.py [--out results/real_robots] [--evals 10000] [--only ur5 panda panda_periodic]
+    python studies/real_robots.py [--out results/real_robots] [--evals 10000] [--only ur5 panda panda_periodic] [--fresh]
 
 Each arm of example-robot-data (UR5, 6 joints; Panda, 7 joints, fingers locked) gets nonlinear friction
 drawn once from stated ranges (FRICTION_RANGES: Coulomb a share of the joint's RMS torque, a Stribeck bump
@@ -9,7 +9,7 @@ Fourier path that never repeats within the 60 s record, noisy, unfiltered, times
 +-0.4 ms, 5 % stale rows. The log is prepared as problems/real_arm.toml says (stale rows dropped,
 linear resampling onto 1 ms, 15 Hz zero-phase low-pass, 5 ms); the test part is the stretch
 TEST_WINDOW of the log, motion that occurs nowhere else in it; training is the rest (one log with a gap).
-A third case is shaped like the real 7-joint log of issue 9: the Panda logged for 21 s along a Fourier path
+A third case is shaped like a real 7-joint log: the Panda logged for 21 s along a Fourier path
 that repeats every 13.3 s, 5.4 % stale rows, the test part t in [7.2, 13.8) s (the stretch that occurs once).
 Per joint, the relative RMS test error of: the classical fit (URDF base parameters with viscous, Coulomb
 and offset friction by plain least squares, the same by weighted least squares (each joint's equations
@@ -60,6 +60,15 @@ def arm_with_friction(name: str, seed: int):
                    stribeck_velocity=draw["stribeck_velocity"], friction_eps=FRICTION_EPS)
 
 
+def case_settings(case: str, evals: int) -> dict:
+    """What a case's run depends on: its arm, log and friction draw, the problem file and the code."""
+    from gfid_moo.study.kept import run_settings
+
+    return run_settings([ROOT / "problems" / "real_arm.toml"], case=case, arm_log=list(CASES[case]), evals=evals,
+                        friction_ranges=FRICTION_RANGES, friction_eps=FRICTION_EPS, log_rate_hz=LOG_RATE_HZ,
+                        jitter_s=JITTER_S, stale_fraction=STALE_FRACTION[case])
+
+
 def percent(predicted, measured) -> list[float]:
     from gfid_moo.identification.least_squares import relative_rms_error
 
@@ -76,10 +85,14 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
     from gfid_moo.identification.least_squares import fit_constants, fit_constants_weighted
     from gfid_moo.problems.definition import ProblemDefinition
     from gfid_moo.errors import SearchError
-    from gfid_moo.search.identify import identify
+    from gfid_moo.search.identify import Heartbeat, identify
 
     start = time.perf_counter()
     name, seed, log_seconds, period_s, test_window = CASES[case]
+
+    def heartbeat(label: str) -> Heartbeat:
+        return Heartbeat(f"{case}, {label}", evals)
+
     robot = arm_with_friction(name, seed)
     path = None if period_s is None else excitation_path(robot, period_s, np.random.default_rng(seed))
     log = simulate_log(robot, n_samples=int(log_seconds * LOG_RATE_HZ), seed=seed, dt_s=1 / LOG_RATE_HZ,
@@ -108,11 +121,12 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
             models[constants_label] = percent(fit_constants(built.problem.layout.structure, built.labelled)
                                               .predict(test), test.tau)
             try:
-                result = identify(built.problem, "nsga2", 0, evals, 100, **{**built.parts(), "test": test})
+                result = identify(built.problem, "nsga2", 0, evals, 100, callback=heartbeat(label),
+                                  **{**built.parts(), "test": test})
             except SearchError as err:  # no member of a data-only structure is a physical robot: say so, show it
                 print(f"{case}, {label}: {err}; chosen again without the check", file=sys.stderr)
                 notes = {**notes, label: f"{err}: chosen without the mass-matrix check"}
-                result = identify(built.problem, "nsga2", 0, evals, 100,
+                result = identify(built.problem, "nsga2", 0, evals, 100, callback=heartbeat(label),
                                   **{**built.parts(), "test": test, "positive_definite": False})
                 models[f"{label}, no positive definite model"] = result.chosen_errors()["test"]
             else:
@@ -169,17 +183,21 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "real_robots")
     parser.add_argument("--evals", type=int, default=10_000)
     parser.add_argument("--only", nargs="*", default=None, choices=list(CASES))
+    parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
     args = parser.parse_args(argv)
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.study.analysis import write_frame
+    from gfid_moo.study.kept import keep_run, kept_run
 
     runs = {}
     with tempfile.TemporaryDirectory() as folder:
-        for case in args.only or list(CASES):
-            print(f"[{time.strftime('%H:%M:%S')}] {case}", file=sys.stderr, flush=True)
-            run = run_arm(case, args.evals, Path(folder))
-            write_text_atomic(args.out / "runs" / f"{case}.json", json.dumps(run, indent=1) + "\n")
-            runs[case] = run
+        for i, case in enumerate(args.only or list(CASES)):
+            path, settings = args.out / "runs" / f"{case}.json", case_settings(case, args.evals)
+            runs[case] = kept_run(path, settings, args.fresh)
+            if runs[case] is None:
+                print(f"[{time.strftime('%H:%M:%S')}] {i + 1}/{len(args.only or CASES)} {case}", file=sys.stderr,
+                      flush=True)
+                runs[case] = keep_run(path, settings, run_arm(case, args.evals, Path(folder)))
     for case in CASES:  # --only: the other cases' tables from their kept runs
         kept = args.out / "runs" / f"{case}.json"
         if case not in runs and kept.exists():

@@ -146,3 +146,12 @@ def test_a_joint_without_a_measurement_does_not_move_the_fit():
     other = fit_backbone(structure, JointData(data.t_s, data.q, data.dq, data.ddq, tau, torque_measured=[True, False]),
                          folds=folds)
     np.testing.assert_allclose(other.x_, first.x_, rtol=1e-6, atol=1e-9)
+
+
+def test_generalised_eigh_survives_a_rounding_indefinite_prior():
+    from gfid_moo.identification.consistent import _generalised_eigh
+
+    a = np.array([[2.0, 0.5], [0.5, 1.0]])
+    b = np.array([[1.0, 0.0], [0.0, -1e-17]])
+    ratios, vectors = _generalised_eigh(a, b)
+    assert np.all(np.isfinite(ratios)) and np.allclose(a @ vectors, (b + np.diag([0.0, 1e-12 + 1e-17])) @ vectors * ratios)

@@ -91,3 +91,18 @@ def test_a_changed_data_file_is_refused_when_resuming(tmp_path, monkeypatch, cap
     assert main(identify_argv(problem, tmp_path / "out")) == 2
     err = capsys.readouterr().err
     assert "checkpoint" in err and "problem data.file sha256" in err
+
+
+def test_the_heartbeat_reports_evaluations_at_most_every_interval():
+    import io
+    from types import SimpleNamespace
+
+    from gfid_moo.search.identify import Heartbeat
+
+    stream = io.StringIO()
+    beat = Heartbeat("case", 1000, every_s=0.0, stream=stream)
+    beat.notify(SimpleNamespace(evaluator=SimpleNamespace(n_eval=200)))
+    quiet = Heartbeat("case", 1000, every_s=3600.0, stream=stream)
+    quiet.notify(SimpleNamespace(evaluator=SimpleNamespace(n_eval=300)))
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 1 and "case: 200/1000 evaluations" in lines[0]

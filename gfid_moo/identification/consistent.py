@@ -375,7 +375,7 @@ def determination(prior: ConsistentPrior, system: NormalSystem, solution: Consis
     left = np.linalg.pinv(mapping.T)  # (M M')^-1 M: a left inverse of M'
     data_beta = left @ gram @ left.T
     prior_beta = np.linalg.inv(mapping @ np.linalg.solve(regulariser, mapping.T))
-    ratios, vectors = eigh(0.5 * (data_beta + data_beta.T), 0.5 * (prior_beta + prior_beta.T))
+    ratios, vectors = _generalised_eigh(0.5 * (data_beta + data_beta.T), 0.5 * (prior_beta + prior_beta.T))
     sse = max(float(theta @ gram @ theta - 2 * rhs @ theta) + tau2, 0.0)
     noise2 = sse * rows / max(rows - len(names), 1.0)  # per weighted equation
     covariance = noise2 / rows * mapping @ np.linalg.solve(gram + regulariser, mapping.T)
@@ -387,3 +387,18 @@ def determination(prior: ConsistentPrior, system: NormalSystem, solution: Consis
         undetermined.append({"ratio": float(ratios[i]),
                              "combination": {names[k]: round(float(v[k]), 3) for k in top}})
     return Determination(undetermined, covariance, float(np.sqrt(noise2)))
+
+
+def _generalised_eigh(a: np.ndarray, b: np.ndarray, rcond: float = 1e-12):
+    """eigh(a, b); where rounding leaves b slightly indefinite, its eigenvalues below rcond times its largest
+    raised to that floor."""
+    try:
+        return eigh(a, b)
+    except np.linalg.LinAlgError:
+        pass
+    floor_values, floor_vectors = np.linalg.eigh(b)
+    floor_values = np.maximum(floor_values, rcond * max(floor_values.max(), 1e-300))
+    whiten = floor_vectors / np.sqrt(floor_values)
+    ratios, rotated = np.linalg.eigh(whiten.T @ a @ whiten)
+    return ratios, whiten @ rotated
+

@@ -5,10 +5,11 @@ w = (1 - (r / (c s_j))^2)^2 for |r| < c s_j and 0 beyond, s_j the joint's robust
 (1.4826 times the median absolute deviation of its residuals), c = 4.685 (95 % efficiency for
 Gaussian noise). Refitting with these weights is one step of iteratively reweighted least squares;
 the first fit is Huber's M-estimate (convex, so it converges however large the outliers are). The
-weights that every fit of an identification uses come from its constants, whose model error widens
-the residuals' bulk but leaves no tail: they are cut at OUTLIER_C scales, not c (on simulated SCARA
-logs, 0 of 20,000 samples left out with the data-only structure's constants, every spike and start
-transient sample beyond 10 noise RMS left out).
+weights that every fit of an identification uses come from its constants, whose model error (friction
+the constants lack, which the FLS terms are to learn) widens the residuals' bulk but leaves no tail:
+with loss "reject" they are 0 beyond OUTLIER_C scales and 1 within (outlier_weights), so that the
+bulk keeps its full weight and the model error its say; with "tukey", Tukey's biweight at OUTLIER_C
+scales (the bulk's larger residuals weighed down too).
 """
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ HUBER_C = 1.345  # 95 % efficiency for Gaussian noise
 HUBER_STEPS = 30
 HUBER_TOLERANCE = 1e-3
 NORMAL_RCOND = 1e-14  # eigenvalues of the normal equations kept: singular values above 1e-7 of the largest
-ROBUST_LOSSES = ("tukey", "off")
+ROBUST_LOSSES = ("reject", "tukey", "off")
 
 
 def tukey_weights(residual: np.ndarray, measured: np.ndarray | None = None, c: float = TUKEY_C) -> np.ndarray:
@@ -37,11 +38,16 @@ def tukey_weights(residual: np.ndarray, measured: np.ndarray | None = None, c: f
     return np.where(ok[None, :], weight, 1.0)
 
 
-def weight_report(weight: np.ndarray | None) -> dict:
+def outlier_weights(residual: np.ndarray, measured: np.ndarray | None = None, c: float = OUTLIER_C) -> np.ndarray:
+    """(K, p) weights: 0 for residuals beyond c robust scales of their joint's median, 1 within."""
+    return (tukey_weights(residual, measured, c) > 0).astype(float)
+
+
+def weight_report(weight: np.ndarray | None, loss: str = "reject") -> dict:
     """How many equations the weights left out (0) and down-weighted (below 1/2), of how many."""
     if weight is None:
         return {"loss": "off"}
-    return {"loss": "tukey", "equations": int(weight.size), "left_out": int(np.sum(weight == 0)),
+    return {"loss": loss, "equations": int(weight.size), "left_out": int(np.sum(weight == 0)),
             "down_weighted": int(np.sum(weight < 0.5)),
             "samples_left_out": int(np.sum((weight == 0).any(axis=1)))}
 
@@ -55,10 +61,10 @@ def huber_weights(residual: np.ndarray, measured: np.ndarray | None = None, c: f
     return np.where(ok[None, :], np.minimum(1.0, 1.0 / np.maximum(size, 1e-300)), 1.0)
 
 
-def with_robust_weights(structure, data):
+def with_robust_weights(structure, data, loss: str = "reject"):
     """The data with outlier_weights of the residuals under the structure's constants fitted robustly: Huber's
     M-estimate by iteratively reweighted least squares (convex: it converges from plain least squares however
-    large the outliers), then refitted with the outlier weights once. A note says what they leave out."""
+    large the outliers), then refitted without the outliers. A note says what they leave out."""
     from dataclasses import replace
 
     from gfid_moo.greybox.regressor import regressor_blocks
@@ -83,11 +89,13 @@ def with_robust_weights(structure, data):
         weight = new
         if done:
             break
+    final = outlier_weights if loss == "reject" else tukey_weights
     for _ in range(TUKEY_STEPS):
-        weight = tukey_weights(residual(weight), measured, OUTLIER_C)
-    report = weight_report(weight)
-    note = (f"robust weights (Tukey's biweight at {OUTLIER_C:g} scales of the residuals of a Huber fit): "
-            f"{report['left_out']} of {report['equations']} equations left out "
-            f"({report['samples_left_out']} samples), {report['down_weighted']} below 1/2")
+        weight = final(residual(weight), measured, OUTLIER_C)
+    report = weight_report(weight, loss)
+    shape = "0 beyond" if loss == "reject" else "Tukey's biweight at"
+    note = (f"robust weights ({shape} {OUTLIER_C:g} scales of the residuals of a Huber fit): {report['left_out']} "
+            f"of {report['equations']} equations left out ({report['samples_left_out']} samples), "
+            f"{report['down_weighted']} below 1/2")
     meta = {**data.meta, "notes": data.meta.get("notes", []) + [note], "robust": report}
     return replace(data.with_weight(weight), meta=meta)

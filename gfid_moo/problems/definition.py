@@ -141,9 +141,10 @@ class ProblemDefinition:
                                 "friction, physically consistent, regularised toward the URDF (strength by "
                                 "cross-validation), the search fitting the other unknowns to what it leaves; "
                                 "least_squares = the base parameters by least squares in every fit")
-    robust: str = setting("identification.robust", "tukey", str, ROBUST_LOSSES,
-                          doc="tukey: every fit weighs each equation by Tukey's biweight of its residual under a Huber fit "
-                              "of the constants (a glitch, spike or transient gets 0); off: all alike")
+    robust: str = setting("identification.robust", "reject", str, ROBUST_LOSSES,
+                          doc="reject: every fit leaves out each equation whose residual under a Huber fit of the "
+                              "constants is an outlier (a glitch, spike or transient), the others weighed alike; "
+                              "tukey: Tukey's biweight of that residual; off: all alike")
     torque_floor: float = setting("data.torque_floor", DEFAULT_TORQUE_FLOOR, float,
                                   doc="on a backbone, a torque column whose standard deviation over the data is "
                                       "below this share of the URDF model's there holds no measurement")
@@ -289,7 +290,7 @@ class ProblemDefinition:
             self._column_limit(structure, min(len(split.training), self._wanted(structure)), data.n_joints)
         data = mark_unmeasured(structure, data, self.torque_floor)
         if self.robust != "off":
-            data = with_robust_weights(structure, data)
+            data = with_robust_weights(structure, data, self.robust)
         test = None if test is None else test.with_measured(data.measured)
         training, validation = data.subset(split.training), data.subset(split.validation)
         training_blocks = regressor_blocks(structure, training)

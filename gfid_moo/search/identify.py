@@ -1,6 +1,7 @@
 """Run an algorithm on a GreyBoxFuzzyProblem and choose the model (section 5)."""
 from __future__ import annotations
 
+import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -65,6 +66,22 @@ class SimplestWithinTolerance(DecisionMaking):
 
 def _objectives(pop) -> np.ndarray:
     return pop.get("F")
+
+
+class Heartbeat(Callback):
+    """A line on `stream` (default stderr) at most every `every_s` seconds: evaluations done of n_evals, time."""
+
+    def __init__(self, label: str, n_evals: int, every_s: float = 10.0, stream=None):
+        super().__init__()
+        self.label, self.n_evals, self.every_s, self.stream = label, n_evals, every_s, stream
+        self._start = self._last = time.perf_counter()
+
+    def notify(self, algorithm):
+        now = time.perf_counter()
+        if now - self._last >= self.every_s:
+            self._last = now
+            print(f"[{time.strftime('%H:%M:%S')}] {self.label}: {algorithm.evaluator.n_eval}/{self.n_evals} "
+                  f"evaluations, {now - self._start:.0f} s", file=self.stream or sys.stderr, flush=True)
 
 
 class ArchiveCallback(Callback):

@@ -13,6 +13,7 @@
 """
 from __future__ import annotations
 
+import ast
 import hashlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -50,12 +51,24 @@ class ProblemRef:
 
 
 def code_digest() -> str:
-    """Changes when the package's code changes: the bytes of every gfid_moo/**/*.py, in path order."""
+    """Changes when the package's code changes, not when its comments, docstrings or layout do: the syntax
+    tree of every gfid_moo/**/*.py without docstrings, in path order."""
     package = Path(__file__).resolve().parents[1]
     digest = hashlib.sha256()
     for path in sorted(package.rglob("*.py")):
-        digest.update(str(path.relative_to(package)).encode() + b"\0" + path.read_bytes())
+        digest.update(str(path.relative_to(package)).encode() + b"\0" + _code_of(path.read_text()).encode())
     return digest.hexdigest()[:16]
+
+
+def _code_of(source: str) -> str:
+    """The source's syntax tree as text, docstrings left out (comments are not in the tree)."""
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
+                and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree)
 
 
 @dataclass(frozen=True)

@@ -148,8 +148,9 @@ class Scan:
     corrupt: list[tuple[Path, str]] = field(default_factory=list)
 
 
-def scan_runs(study: StudyDefinition, out) -> Scan:
-    """Check every run file of the study in OUT/runs (removing temp files a killed write left)."""
+def scan_runs(study: StudyDefinition, out, fresh: bool = False) -> Scan:
+    """Check every run file of the study in OUT/runs (removing temp files a killed write left); fresh: every
+    run to do again."""
     runs_dir = Path(out) / "runs"
     for folder in (runs_dir, Path(out) / "timing"):
         for tmp in folder.glob(".*.json.*.tmp") if folder.is_dir() else []:
@@ -157,7 +158,7 @@ def scan_runs(study: StudyDefinition, out) -> Scan:
     scan, conflicts = Scan(), []
     for spec in study.runs():
         path = run_path(out, spec)
-        if not path.exists():
+        if fresh or not path.exists():
             scan.todo.append(spec)
             continue
         try:
@@ -228,13 +229,13 @@ class StudyRun:
 
 
 def run_study(study: StudyDefinition, out, scheduler: str = "local", n_workers: int = 2, progress: bool = True,
-              run_function=run_one, stream=None) -> StudyRun:
+              run_function=run_one, stream=None, fresh: bool = False) -> StudyRun:
     """Run the study's missing runs into OUT/runs; scheduler is "serial", "local" (a LocalCluster of
     n_workers single-threaded processes) or the address of a running Dask scheduler. With Dask,
-    run_function must be importable by the workers."""
+    run_function must be importable by the workers. fresh: the kept runs are made again."""
     start = time.perf_counter()
     out = Path(out)
-    scan = scan_runs(study, out)
+    scan = scan_runs(study, out, fresh)
     total = len(study.runs())
     display = StudyProgress(study.label, total, len(scan.done), stream, enabled=progress)
     for path, reason in scan.corrupt:
@@ -308,12 +309,13 @@ def _run_dask(todo: list[RunSpec], scheduler: str, n_workers: int, run_function,
 
 
 # ---- the command -----------------------------------------------------------------------------
-def run_and_report(study: StudyDefinition, out, scheduler: str = "local", progress: bool = True) -> StudyRun:
+def run_and_report(study: StudyDefinition, out, scheduler: str = "local", progress: bool = True,
+                   fresh: bool = False) -> StudyRun:
     """Run the study, then write its tables and figures into OUT."""
     from gfid_moo.study.analysis import analyse, write_tables
     from gfid_moo.study.figures import write_figures
 
-    run = run_study(study, out, scheduler=scheduler, progress=progress)
+    run = run_study(study, out, scheduler=scheduler, progress=progress, fresh=fresh)
     if run.failed:
         print(f"[{study.label}] {len(run.failed)} run(s) failed; the analysis covers the finished ones",
               file=sys.stderr)
@@ -342,7 +344,7 @@ def cmd_study(args) -> int:
     study = load_study(args.file, quick=getattr(args, "quick", False))
     out = check_output_dir(Path(args.out) if getattr(args, "out", None) else default_out(study), inputs=[args.file])
     scheduler = getattr(args, "scheduler", None) or "local"
-    run = run_and_report(study, out, scheduler=scheduler)
+    run = run_and_report(study, out, scheduler=scheduler, fresh=getattr(args, "fresh", False))
     print(f"{study.label}: {len(run.kept) + len(run.ran)}/{run.total} runs in {out}/runs "
           f"({len(run.ran)} run now, {len(run.kept)} kept, {len(run.failed)} failed), {run.seconds:.1f} s")
     return 0 if run.complete else 1
@@ -355,3 +357,4 @@ def add_study_arguments(parser) -> None:
                         help="serial | local (a LocalCluster of 2 single-threaded workers) | ADDRESS of a Dask scheduler")
     parser.add_argument("--out", default=None, help="output folder (default: results/<study label>)")
     parser.add_argument("--quick", action="store_true", help="apply the study file's [quick] overrides")
+    parser.add_argument("--fresh", action="store_true", help="make every run again, kept ones included")
