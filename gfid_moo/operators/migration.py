@@ -1,7 +1,6 @@
 """Migration between subpopulations (GEATbx `migrate`): the regional model of the paper's GA."""
 from __future__ import annotations
 
-import numpy as np
 from pymoo.core.population import Population
 
 from gfid_moo.operators.ordering import population_order, round_half_up

@@ -364,7 +364,6 @@ def excite_from_arguments(args, ddq_max, friction=None) -> int:
     """`gfid-moo excite`: every request checked before the work, the plan written, a summary printed."""
     from gfid_moo.atomic import check_output_file
     from gfid_moo.data.files import check_data_suffix
-    from gfid_moo.problems import excitation as defaults
 
     check_data_suffix(args.out)
     files = plan_files(args.out)
