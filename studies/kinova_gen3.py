@@ -9,9 +9,9 @@ trajectories of: the URDF's model (no fit), the classical fit (base parameters +
 plain least squares on all training samples, as `gfid-moo baseline` fits it, and with Coulomb friction too; each
 also with the robust weights identify's fits use), the consistent fit (every body's parameters, regularised
 toward the URDF, gamma by leave-one-file-out) and the model `identify` chooses with real_arm.toml (NSGA-II).
-Each model's mass matrix is checked at 300 random states within the URDF's limits. Two in-sample rows per test
-file say whether one model explains that file at all: the classical fit on the file alone, and the consistent fit
-on the training files with that file. Writes kinova_gen3.md,
+Each model's mass matrix is checked at 300 random states within the URDF's limits. Three in-sample rows per test
+file say whether one model explains that file at all: the classical and the consistent fit on the file alone,
+and the consistent fit on the training files with that file. Writes kinova_gen3.md,
 .csv, .json and kinova_gen3_torques.png (measured against predicted torque on the test trajectories).
 """
 from __future__ import annotations
@@ -100,23 +100,27 @@ def run(evals: int) -> dict:
 
 
 def in_sample_bounds(problem_definition, built, tests: dict, classical) -> dict:
-    """Whether one model of the structure explains a test file at all: the classical fit on that file alone,
-    and the consistent fit (unweighted) on the training files and that file, both scored on that file."""
+    """Whether one model of the structure explains a test file at all: the classical and the consistent fit on
+    that file alone, and the consistent fit (unweighted) on the training files and that file, scored on that
+    file."""
     from gfid_moo.greybox.model_file import constant_model
     from gfid_moo.identification.backbone import fit_backbone
     from gfid_moo.identification.least_squares import fit_constants
     from gfid_moo.problems.greybox_fuzzy import joint_errors
 
     measured = built.data.measured
-    alone, joined = {}, {}
+    alone, consistent_alone, joined = {}, {}, {}
     for name, test in tests.items():
         fit = fit_constants(classical, test, joint_weights=measured.astype(float), min_norm=True)
         alone[name] = joint_errors(constant_model(classical, fit.x_, *built.joint_range).predict(test), test).tolist()
+        backbone = fit_backbone(built.backbone.structure, test, joint_weights=problem_definition.joint_weights)
+        consistent_alone[name] = joint_errors(backbone.constant_model().predict(test), test).tolist()
         data, _ = problem_definition.read_data([DATA / f"{n}.csv.gz" for n in TRAINING + (name,)])
         data = data.with_measured(measured).with_weight(None)
         backbone = fit_backbone(built.backbone.structure, data, joint_weights=problem_definition.joint_weights)
         joined[name] = joint_errors(backbone.constant_model().predict(test), test).tolist()
     return {"in-sample: classical (viscous, offset) fitted on this test file alone": alone,
+            "in-sample: consistent fit on this test file alone": consistent_alone,
             "in-sample: consistent fit on the training files and this test file": joined}
 
 
