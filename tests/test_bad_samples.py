@@ -73,6 +73,28 @@ def test_tukey_weights_are_one_in_the_bulk_and_zero_far_out():
     assert np.all(tukey_weights(residual, measured=[False, True])[:, 0] == 1)
 
 
+def test_outlier_weights_keep_the_whole_bulk_at_full_weight():
+    from gfid_moo.identification.robust import outlier_weights
+
+    rng = np.random.default_rng(1)
+    residual = rng.normal(size=(2000, 2))
+    residual[5, 1] = 40.0
+    weight = outlier_weights(residual)
+    assert set(np.unique(weight)) == {0.0, 1.0}
+    assert weight[5, 1] == 0 and weight.sum() == weight.size - 1
+    assert tukey_weights(residual, c=8.0).mean() < 1 - 1e-3  # the biweight weighs the bulk down too
+
+
+def test_the_robust_loss_setting_names_its_choices(tmp_path):
+    from gfid_moo.problems.definition import ProblemDefinition
+
+    assert ProblemDefinition().robust == "reject"
+    path = tmp_path / "p.toml"
+    path.write_text('[identification]\nrobust = "biweight"\n')
+    with pytest.raises(ValueError, match="robust"):
+        ProblemDefinition.from_toml(path)
+
+
 def test_simulate_writes_spikes_and_a_start_transient(tmp_path, capsys):
     out = tmp_path / "faulty.csv"
     assert main(["simulate", "--robot", "vertical_arm", "--samples", "800", "--spikes", "0.01",
