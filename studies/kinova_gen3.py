@@ -126,7 +126,8 @@ def in_sample_bounds(problem_definition, built, tests: dict, classical) -> dict:
 
 def table(record: dict) -> pd.DataFrame:
     rows = []
-    for label, per_test in record["errors"].items():
+    labels = sorted(record["errors"], key=lambda label: label.startswith("in-sample"))  # the bounds last
+    for label, per_test in ((label, record["errors"][label]) for label in labels):
         for name, values in per_test.items():
             row = {"model": label, "test": name}
             row.update({f"j{j + 1}": v for j, v in enumerate(values)})
