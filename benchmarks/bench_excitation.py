@@ -2,7 +2,8 @@
 
     python benchmarks/bench_excitation.py [--robots ur5 panda] [--seeds 10] [--evals 12000]
 
-Per robot: `gfid-moo excite --urdf ROBOT --duration 20 --seed 0` (timed, in this process), then for seeds
+Per robot: `gfid-moo excite --urdf ROBOT --duration 20 --seed 0 --friction viscous` (timed, in this process: the
+plan is informative for the fit it is tested with), then for seeds
 0..S-1 the PID of `simulate` tracks the plan (as `simulate --path`, 4,000 samples at 5 ms) and `simulate`'s own
 random paths of 20 s and 60 s (seed S: path and noise), each fitted as `baseline --friction viscous` and tested
 on `simulate --test-path --seed 9` (10,000 samples). Prints the mean test error over joints (mean, median and
@@ -41,9 +42,9 @@ def main(argv=None) -> int:
             out = Path(folder) / f"{name}.csv"
             budget = [] if args.evals is None else ["--evals", str(args.evals)]
             start = time.perf_counter()
-            gfid_moo(["excite", "--urdf", name, "--duration", "20", "--seed", "0", "--quiet", "--out", str(out),
-                      *budget])
-            print(f"{name}: excite --duration 20 --seed 0 took {time.perf_counter() - start:.1f} s", flush=True)
+            gfid_moo(["excite", "--urdf", name, "--duration", "20", "--seed", "0", "--friction", "viscous",
+                      "--quiet", "--out", str(out), *budget])
+            print(f"{name}: excite --duration 20 --seed 0 --friction viscous took {time.perf_counter() - start:.1f} s", flush=True)
             robot = load_robot(name)
             planned = path_from_data(read_joint_data(out, require_torque=False), robot)
             test = random_test_path(robot, n_samples=10_000, seed=9)

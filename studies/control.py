@@ -46,7 +46,7 @@ def settings(name: str, evals: int) -> dict:
     robot, problem = CASES[name]
     text = (ROOT / "problems" / problem).read_bytes()
     return {"problem": problem, "robot": robot, "evals": evals, "algorithm": "nsga2", "seed": 0,
-            "problem_digest": hashlib.sha256(text).hexdigest()[:16], "code_digest": code_digest()}
+            "problem_digest": hashlib.sha256(text).hexdigest()[:16], "code_digest": code_digest(__file__)}
 
 
 def chosen_cases(cases: dict) -> dict[str, str]:
@@ -171,10 +171,10 @@ def main(argv=None) -> int:
                 title="Worst joint's RMS tracking error: the PID alone's over the model's (at least the target) "
                       "and the model's over the true model's (at most the target)")
     summary["targets_met"] = all(t["pid_over_model"] and t["within_true"] for t in summary["targets"].values())
-    summary["seconds"] = round(time.perf_counter() - start, 1)
     write_text_atomic(args.out / "summary.json", json.dumps(summary, indent=2) + "\n")
     print(pd.DataFrame(ratio_rows).to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     print(json.dumps(summary["targets"], indent=1))
+    print(f"{time.perf_counter() - start:.1f} s")
     return 0
 
 

@@ -1,11 +1,12 @@
 """Planned excitation against random paths: the test error against robot time.
 
-    python studies/excitation.py [--out results/excitation] [--evals 12000] [--seeds 3] [--workers 2] [--fresh]
+    python studies/excitation.py [--out results/excitation] [--evals 12000] [--seeds 10] [--workers 2] [--fresh]
 
 Two arms of example-robot-data (UR5, Panda), each in two settings: `simulate`'s (the URDF's viscous friction,
 its sensor noise) and with Coulomb and Stribeck friction drawn as
 studies/real_robots.py draws them (`arm_with_friction`, the same seeds). Per arm and setting, one plan
-(`gfid-moo excite --duration 20 --seed 0`, the arm's own friction in its torque limits); its 10 s period once,
+(`gfid-moo excite --duration 20 --seed 0 --friction TERMS`, TERMS those of the classical fits the setting tests,
+the arm's own friction in its torque limits); its 10 s period once,
 twice and four times is the plan for 10, 20 and 40 s (`excite` with the same seed plans the same period for
 every whole number of periods: tests/test_excitation.py). The plan is tracked by the PID of `simulate` through
 its trajectory file (as `simulate --path`), against `simulate`'s random paths of 20, 60 and 180 s, each for
@@ -54,17 +55,27 @@ def arm(name: str, setting: str):
     return arm_with_friction(name, ARMS[name])
 
 
+def setting_fits(setting: str) -> dict[str, tuple[str, ...]]:
+    """The classical fits a setting tests (label: friction terms): viscous alone as `simulate` makes the data."""
+    return {label: terms for label, terms in FITS.items() if setting != "simulate" or label == "viscous"}
+
+
+def plan_friction(setting: str) -> tuple[str, ...]:
+    """The friction columns the setting's plan is informative for: every term of the fits it tests."""
+    return tuple(dict.fromkeys(t for terms in setting_fits(setting).values() for t in terms))
+
+
 def case_settings(name: str, setting: str, evals: int, seeds: int) -> dict:
     """What a case's run depends on: the study's constants, the arm's friction draw and the code."""
     from real_robots import FRICTION_EPS, FRICTION_RANGES
 
     from gfid_moo.study.kept import run_settings
 
-    return run_settings([ROOT / "problems" / "real_arm.toml"], arm=name, setting=setting, evals=evals, seeds=seeds,
+    return run_settings(__file__, [ROOT / "problems" / "real_arm.toml"], arm=name, setting=setting, evals=evals, seeds=seeds,
                         friction_seed=ARMS[name],
                         friction_ranges=FRICTION_RANGES if setting != "simulate" else None,
                         friction_eps=FRICTION_EPS if setting != "simulate" else None, planned_s=PLANNED_S,
-                        random_s=RANDOM_S, plan_s=PLAN_S, dt_s=DT_S, test=[TEST_SEED, TEST_SAMPLES], fits=FITS,
+                        random_s=RANDOM_S, plan_s=PLAN_S, plan_friction=plan_friction(setting), dt_s=DT_S, test=[TEST_SEED, TEST_SAMPLES], fits=FITS,
                         fls=[FLS_PATHS, FLS_EVALS] if setting != "simulate" else None)
 
 
@@ -83,15 +94,16 @@ def run_case(name: str, setting: str, evals: int, seeds: int, folder: str) -> di
     with threadpool_limits(1):
         robot = arm(name, setting)
         start = time.perf_counter()
-        problem, notes = excitation_problem(name, ExcitationSettings(PLAN_S), robot=robot)
+        problem, notes = excitation_problem(name, ExcitationSettings(PLAN_S, friction=plan_friction(setting)),
+                                             robot=robot)
         plan = plan_excitation(problem, n_evals=evals, seed=0, notes=notes)
         planning_s = time.perf_counter() - start
         out = Path(folder) / f"{name}_{setting}.parquet"
         write_plan(plan, out)
         planned = path_from_data(read_joint_data(out, require_torque=False), robot)
         test = random_test_path(robot, n_samples=TEST_SAMPLES, seed=TEST_SEED)
-        fits = {label: load_structure("rigid_body", robot.n_joints, name, terms) for label, terms in FITS.items()
-                if setting != "simulate" or label == "viscous"}
+        fits = {label: load_structure("rigid_body", robot.n_joints, name, terms)
+                for label, terms in setting_fits(setting).items()}
         rows = []
         for kind, durations in (("planned", PLANNED_S), ("random", RANDOM_S)):
             for duration in durations:
@@ -178,7 +190,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "excitation")
     parser.add_argument("--evals", type=int, default=12_000)
-    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--only", nargs="*", default=None, choices=list(ARMS))
     parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
@@ -192,7 +204,7 @@ def main(argv=None) -> int:
     path = {case: args.out / "runs" / f"{case[0]}_{case[1]}.json" for case in cases}
     settings = {case: case_settings(*case, args.evals, args.seeds) for case in cases}
     kept = {case: kept_run(path[case], settings[case], args.fresh) for case in cases}
-    todo = [case for case in cases if kept[case] is None]
+    todo = sorted((case for case in cases if kept[case] is None), key=lambda case: case[1] == "simulate")  # longest first
     with tempfile.TemporaryDirectory() as folder, ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = {case: pool.submit(run_case, *case, args.evals, args.seeds, folder) for case in todo}
         for i, (case, future) in enumerate(futures.items()):
@@ -217,13 +229,14 @@ def main(argv=None) -> int:
         random = float(part[(part["path"] == "random") & (part["seconds"] == 60)]["mean_error_percent"].iloc[0])
         targets[name] = {"planned_20_s": planned, "random_60_s": random, "met": planned <= random}
     figure(table, args.out / "errors.png")
-    summary = {"targets": targets, "seconds": round(time.perf_counter() - start, 1), "seeds": args.seeds,
+    summary = {"targets": targets, "seeds": args.seeds,
                "evals": args.evals, "workers": args.workers, "machine": machine,
                "cases": {f"{r['arm']}_{r['setting']}": {"planning_s": r["planning_s"], "total_s": r["total_s"]}
                          for r in runs}}
     write_text_atomic(args.out / "summary.json", json.dumps(summary, indent=2) + "\n")
     print(table.to_string(float_format=lambda v: f"{v:.4g}"))
     print(json.dumps(targets, indent=1))
+    print(f"{time.perf_counter() - start:.1f} s")
     return 0
 
 

@@ -62,7 +62,7 @@ def settings(case: dict, evals: int) -> dict:
 
     text = (ROOT / "problems" / case["problem"]).read_bytes()
     return {**case, "evals": evals, "problem_digest": hashlib.sha256(text).hexdigest()[:16],
-            "code_digest": code_digest()}
+            "code_digest": code_digest(__file__)}
 
 
 def run_case(name: str, case: dict, evals: int) -> dict:
