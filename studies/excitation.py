@@ -71,7 +71,8 @@ def case_settings(name: str, setting: str, evals: int, seeds: int) -> dict:
 
     from gfid_moo.study.kept import run_settings
 
-    return run_settings(__file__, [ROOT / "problems" / "real_arm.toml"], arm=name, setting=setting, evals=evals, seeds=seeds,
+    return run_settings(__file__, [ROOT / "problems" / "real_arm.toml"], arm=name, setting=setting, evals=evals,
+                        seeds=seeds,
                         friction_seed=ARMS[name],
                         friction_ranges=FRICTION_RANGES if setting != "simulate" else None,
                         friction_eps=FRICTION_EPS if setting != "simulate" else None, planned_s=PLANNED_S,
@@ -220,8 +221,9 @@ def main(argv=None) -> int:
     plans = pd.DataFrame([{"arm": r["arm"], "setting": r["setting"], "planning_s": r["planning_s"],
                            **{k: v for k, v in r["plan"]["chosen"].items()},
                            **{k: v for k, v in r["plan"]["check"].items() if k != "rate_hz"}} for r in runs])
-    write_frame(plans, args.out / "plans", title=f"plans: gfid-moo excite --duration 20 --seed 0, {args.evals} "
-                                                   f"evaluations, checked at 1 kHz ({machine})")
+    write_frame(plans, args.out / "plans", title=f"plans: gfid-moo excite --duration 20 --seed 0 --friction (the "
+                                                   f"setting's fit terms), {args.evals} evaluations, checked at 1 kHz "
+                                                   f"({machine})")
     targets = {}
     for name in dict.fromkeys(r["arm"] for r in runs):
         part = table[(table["arm"] == name) & (table["setting"] == "simulate") & (table["fit"] == "viscous")]
