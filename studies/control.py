@@ -100,10 +100,10 @@ def control(name: str, runs: Path, out: Path, noise_free: bool, fresh: bool) -> 
     from gfid_moo.cli import main as gfid_moo
     from gfid_moo.study.kept import file_digest, keep_run, kept_run
 
-    argv = ["control", str(runs / "model.json"), "--robot", CASES[name][0], "--constants", str(runs / "constants.json"),
-            "--path", "test", "--seed", str(PATH_SEED), "--duration", str(DURATION_S), "--out", str(out)]
-    argv += ["--no-noise"] if noise_free else []
-    settings = {"case": json.loads((runs / "case.json").read_text())["settings"], "argv": argv[3:-2],
+    options = ["--robot", CASES[name][0], "--path", "test", "--seed", str(PATH_SEED), "--duration", str(DURATION_S)]
+    options += ["--no-noise"] if noise_free else []
+    argv = ["control", str(runs / "model.json"), "--constants", str(runs / "constants.json"), "--out", str(out), *options]
+    settings = {"case": json.loads((runs / "case.json").read_text())["settings"], "options": options,
                 "models": {f: file_digest(runs / f) for f in ("model.json", "constants.json")}}
     outputs = [out / f for f in ("tracking.json", "tracking.csv", "tracking.png")]
     record = kept_run(out / "kept.json", settings, fresh)
