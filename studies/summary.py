@@ -44,7 +44,7 @@ def preprocessing(folder: Path) -> list[dict]:
     table1 = pd.read_csv(folder / "table1.csv")
     return [{"samples": summary["n_samples"], "reduced to": summary["reduction"]["n_selected"],
              "cond of the reduced set": summary["reduction"]["cond"],
-             "Table 1 constants": len(table1), "study s": summary["study_seconds"]}]
+             "Table 1 constants": len(table1)}]
 
 
 def paper_study(folder: Path) -> list[dict]:
