@@ -44,7 +44,8 @@ def main(argv=None) -> int:
             start = time.perf_counter()
             gfid_moo(["excite", "--urdf", name, "--duration", "20", "--seed", "0", "--friction", "viscous",
                       "--quiet", "--out", str(out), *budget])
-            print(f"{name}: excite --duration 20 --seed 0 --friction viscous took {time.perf_counter() - start:.1f} s", flush=True)
+            print(f"{name}: excite --duration 20 --seed 0 --friction viscous took "
+                  f"{time.perf_counter() - start:.1f} s", flush=True)
             robot = load_robot(name)
             planned = path_from_data(read_joint_data(out, require_torque=False), robot)
             test = random_test_path(robot, n_samples=10_000, seed=9)

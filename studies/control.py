@@ -102,7 +102,8 @@ def control(name: str, runs: Path, out: Path, noise_free: bool, fresh: bool) -> 
 
     options = ["--robot", CASES[name][0], "--path", "test", "--seed", str(PATH_SEED), "--duration", str(DURATION_S)]
     options += ["--no-noise"] if noise_free else []
-    argv = ["control", str(runs / "model.json"), "--constants", str(runs / "constants.json"), "--out", str(out), *options]
+    argv = ["control", str(runs / "model.json"), "--constants", str(runs / "constants.json"), "--out", str(out),
+            *options]
     settings = {"case": json.loads((runs / "case.json").read_text())["settings"], "options": options,
                 "models": {f: file_digest(runs / f) for f in ("model.json", "constants.json")}}
     outputs = [out / f for f in ("tracking.json", "tracking.csv", "tracking.png")]
@@ -158,8 +159,8 @@ def main(argv=None) -> int:
     for name, case in cases.items():
         robot = CASES[name][0]
         reports = {noise: control(name, args.out / "runs" / name,
-                                  args.out / (name if noise == "sensor" else f"{name}_noise_free"), noise == "noise-free",
-                                  args.fresh)
+                                  args.out / (name if noise == "sensor" else f"{name}_noise_free"),
+                                  noise == "noise-free", args.fresh)
                    for noise in ("sensor", "noise-free")}
         targeted_case = robot in TARGETS and chosen[robot] == name
         for noise, report in reports.items():
@@ -193,7 +194,8 @@ def main(argv=None) -> int:
     write_frame(pd.DataFrame(ratio_rows), args.out / "ratios",
                 title="Worst joint's RMS tracking error: the PID alone's over the model's (at least the target) "
                       "and the model's over the true model's (at most the target)")
-    summary["targets_met"] = all(t["pid_over_model"] and t["within_true"] is not False for t in summary["targets"].values())
+    summary["targets_met"] = all(t["pid_over_model"] and t["within_true"] is not False  # None: no such target
+                                 for t in summary["targets"].values())
     write_text_atomic(args.out / "summary.json", json.dumps(summary, indent=2) + "\n")
     print(pd.DataFrame(ratio_rows).to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     print(json.dumps(summary["targets"], indent=1))

@@ -72,11 +72,11 @@ def case_settings(name: str, setting: str, evals: int, seeds: int) -> dict:
     from gfid_moo.study.kept import run_settings
 
     return run_settings(__file__, [ROOT / "problems" / "real_arm.toml"], arm=name, setting=setting, evals=evals,
-                        seeds=seeds,
-                        friction_seed=ARMS[name],
+                        seeds=seeds, friction_seed=ARMS[name],
                         friction_ranges=FRICTION_RANGES if setting != "simulate" else None,
                         friction_eps=FRICTION_EPS if setting != "simulate" else None, planned_s=PLANNED_S,
-                        random_s=RANDOM_S, plan_s=PLAN_S, plan_friction=plan_friction(setting), dt_s=DT_S, test=[TEST_SEED, TEST_SAMPLES], fits=FITS,
+                        random_s=RANDOM_S, plan_s=PLAN_S, plan_friction=plan_friction(setting), dt_s=DT_S,
+                        test=[TEST_SEED, TEST_SAMPLES], fits=FITS,
                         fls=[FLS_PATHS, FLS_EVALS] if setting != "simulate" else None)
 
 
@@ -205,7 +205,8 @@ def main(argv=None) -> int:
     path = {case: args.out / "runs" / f"{case[0]}_{case[1]}.json" for case in cases}
     settings = {case: case_settings(*case, args.evals, args.seeds) for case in cases}
     kept = {case: kept_run(path[case], settings[case], args.fresh) for case in cases}
-    todo = sorted((case for case in cases if kept[case] is None), key=lambda case: case[1] == "simulate")  # longest first
+    todo = [case for case in cases if kept[case] is None]
+    todo.sort(key=lambda case: case[1] == "simulate")  # the longest first
     with tempfile.TemporaryDirectory() as folder, ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = {case: pool.submit(run_case, *case, args.evals, args.seeds, folder) for case in todo}
         for i, (case, future) in enumerate(futures.items()):

@@ -149,7 +149,8 @@ STUDIES = (  # folder, title, what it shows, headline rows, files to link
      ("kinova_gen3.md", "kinova_gen3_torques.png")),
     ("excitation", "Planned excitation against random paths",
      "Mean test error over joints against robot time, planned trajectories and random paths (mean over the "
-     "noise seeds); the target compares 20 s of plan with 60 s of random path in simulate's setting.", excitation, ("errors.md", "plans.md", "errors.png")),
+     "noise seeds); the target compares 20 s of plan with 60 s of random path in simulate's setting.", excitation,
+     ("errors.md", "plans.md", "errors.png")),
     ("control", "Tracking with the identified model's feedforward",
      "PID alone against PID + the chosen model's feedforward on a test path.", control, ("tracking.md", "ratios.md")),
 )
