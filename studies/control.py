@@ -21,7 +21,6 @@ of the true model.
 from __future__ import annotations
 
 import argparse
-import functools
 import hashlib
 import json
 import platform
@@ -43,19 +42,13 @@ PATH_SEED = 100
 DURATION_S = 20.0
 
 
-@functools.cache
-def study_code_digest() -> str:
-    """The digest of the package code this script reaches (computed once: it parses every module)."""
-    from gfid_moo.study.definition import code_digest
-
-    return code_digest(__file__)
-
-
 def settings(name: str, evals: int) -> dict:
+    from gfid_moo.study.kept import RESULTS_VERSION
+
     robot, problem = CASES[name]
     text = (ROOT / "problems" / problem).read_bytes()
     return {"problem": problem, "robot": robot, "evals": evals, "algorithm": "nsga2", "seed": 0,
-            "problem_digest": hashlib.sha256(text).hexdigest()[:16], "code_digest": study_code_digest()}
+            "problem_digest": hashlib.sha256(text).hexdigest()[:16], "results_version": RESULTS_VERSION}
 
 
 def chosen_cases(cases: dict) -> dict[str, str]:

@@ -71,7 +71,7 @@ def case_settings(name: str, setting: str, evals: int, seeds: int) -> dict:
 
     from gfid_moo.study.kept import run_settings
 
-    return run_settings(__file__, [ROOT / "problems" / "real_arm.toml"], arm=name, setting=setting, evals=evals,
+    return run_settings([ROOT / "problems" / "real_arm.toml"], arm=name, setting=setting, evals=evals,
                         seeds=seeds, friction_seed=ARMS[name],
                         friction_ranges=FRICTION_RANGES if setting != "simulate" else None,
                         friction_eps=FRICTION_EPS if setting != "simulate" else None, planned_s=PLANNED_S,

@@ -19,7 +19,6 @@ the sample counts, time and peak memory; then a table and one figure.
 from __future__ import annotations
 
 import argparse
-import functools
 import hashlib
 import json
 import platform
@@ -58,18 +57,12 @@ def cases() -> dict[str, dict]:
     return family
 
 
-@functools.cache
-def study_code_digest() -> str:
-    """The digest of the package code this script reaches (computed once: it parses every module)."""
-    from gfid_moo.study.definition import code_digest
-
-    return code_digest(__file__)
-
-
 def settings(case: dict, evals: int) -> dict:
+    from gfid_moo.study.kept import RESULTS_VERSION
+
     text = (ROOT / "problems" / case["problem"]).read_bytes()
     return {**case, "evals": evals, "problem_digest": hashlib.sha256(text).hexdigest()[:16],
-            "code_digest": study_code_digest()}
+            "results_version": RESULTS_VERSION}
 
 
 def run_case(name: str, case: dict, evals: int) -> dict:

@@ -177,7 +177,7 @@ def main(argv=None) -> int:
 
     inputs = [ROOT / "problems" / "real_arm.toml", DATA / "gen3.urdf",
               *(DATA / f"{name}.csv.gz" for name in TRAINING + TESTS)]
-    settings = run_settings(__file__, inputs, evals=args.evals, training=list(TRAINING), tests=list(TESTS),
+    settings = run_settings(inputs, evals=args.evals, training=list(TRAINING), tests=list(TESTS),
                             columns=COLUMNS, time_scale=TIME_SCALE)
     path = args.out / "runs" / "kinova_gen3.json"
     record = kept_run(path, settings, args.fresh)

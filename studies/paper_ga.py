@@ -61,6 +61,13 @@ def _run_file(out: Path, mode: str, seed: int) -> Path:
     return out / "runs" / f"{mode}_seed{seed}.json"
 
 
+def run_key(mode: str, seed: int, n_evals: int) -> dict:
+    """What a kept run must agree on: the problem file, the mode, seed and budget, and the package's numbers."""
+    from gfid_moo.study.kept import run_settings
+
+    return run_settings([ROOT / "problems" / MODES[mode]], mode=mode, seed=seed, n_evals=n_evals, pop_size=POP_SIZE)
+
+
 def _job(args) -> tuple[str, int, dict]:
     mode, seed, n_evals = args
     return mode, seed, run_one(mode, seed, n_evals)
@@ -154,24 +161,22 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--fresh", action="store_true", help="rerun the kept runs too")
     args = parser.parse_args(argv)
-    from gfid_moo.atomic import write_text_atomic
+    from gfid_moo.study.kept import keep_run, kept_run
 
     budget = {"evolve": args.evolve_evals, "lsq": args.lsq_evals}
     runs, todo = [], []
     for mode in MODES:
         for seed in range(args.seeds):
-            path = _run_file(args.out, mode, seed)
-            if path.exists() and not args.fresh:
-                run = json.loads(path.read_text())
-                if run["n_evals"] == budget[mode]:
-                    runs.append(run)
-                    continue
-            todo.append((mode, seed, budget[mode]))
+            run = kept_run(_run_file(args.out, mode, seed), run_key(mode, seed, budget[mode]), args.fresh)
+            if run is not None:
+                runs.append(run)
+            else:
+                todo.append((mode, seed, budget[mode]))
     start = time.perf_counter()
     print(f"{len(runs)} runs kept, {len(todo)} to run on {args.workers} processes", flush=True)
     with ProcessPoolExecutor(max(1, args.workers)) as pool:
         for mode, seed, run in pool.map(_job, todo):
-            write_text_atomic(_run_file(args.out, mode, seed), json.dumps(run, indent=1) + "\n")
+            run = keep_run(_run_file(args.out, mode, seed), run_key(mode, seed, budget[mode]), run)
             runs.append(run)
             print(f"{mode} seed {seed}: best error {run['best_error_history'][-1][1]:.4g}, chosen "
                   f"{run['chosen_fls'] or 'constants only'}, worst test {max(run['test_percent']):.3g} % "

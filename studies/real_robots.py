@@ -64,7 +64,7 @@ def case_settings(case: str, evals: int) -> dict:
     """What a case's run depends on: its arm, log and friction draw, the problem file and the code."""
     from gfid_moo.study.kept import run_settings
 
-    return run_settings(__file__, [ROOT / "problems" / "real_arm.toml"], case=case, arm_log=list(CASES[case]),
+    return run_settings([ROOT / "problems" / "real_arm.toml"], case=case, arm_log=list(CASES[case]),
                         evals=evals, friction_ranges=FRICTION_RANGES, friction_eps=FRICTION_EPS, log_rate_hz=LOG_RATE_HZ,
                         jitter_s=JITTER_S, stale_fraction=STALE_FRACTION[case])
 

@@ -195,6 +195,16 @@ def test_run_files_of_other_settings_stop_the_study(tmp_path):
         scan_runs(other, tmp_path)
 
 
+def test_run_files_of_another_results_version_are_redone(tmp_path, monkeypatch):
+    from gfid_moo.study import definition
+
+    study = load_study(write_study(tmp_path, ZDT_STUDY.format(seeds=1, n_evals=100)))
+    run_study(study, tmp_path, scheduler="serial", progress=False)
+    monkeypatch.setattr(definition, "RESULTS_VERSION", definition.RESULTS_VERSION + 1)
+    again = scan_runs(study, tmp_path)
+    assert not again.done and [spec.name for spec in again.todo] == ["zdt1__mpga__seed0", "zdt1__nsga2__seed0"]
+
+
 # ---- a grey-box problem end to end ----------------------------------------------------------------
 def test_a_greybox_study_writes_the_best_model_and_the_papers_tables(tmp_path):
     tiny_problem(tmp_path)

@@ -13,7 +13,6 @@
 """
 from __future__ import annotations
 
-import ast
 import hashlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -22,6 +21,7 @@ from gfid_moo.algorithms.factory import ALGORITHMS
 from gfid_moo.algorithms.multi_population_ga import DEFAULT_SUBPOPULATIONS
 from gfid_moo.toml_file import check_type, read_toml
 from gfid_moo.errors import GfidMooError
+from gfid_moo.study.kept import RESULTS_VERSION
 
 PYMOO_PREFIX = "pymoo:"
 KEYS = {"label": str, "problems": list, "algorithms": list, "seeds": (int, list), "n_evals": (int, dict),
@@ -50,72 +50,6 @@ class ProblemRef:
         return hashlib.sha256(content).hexdigest()[:16]
 
 
-def code_digest(script=None) -> str:
-    """Changes when the code a run can use changes, not when its comments, docstrings or layout do: the syntax
-    tree without docstrings of every gfid_moo module that `script` (a .py file) imports, directly or through
-    other modules, at any depth of its code (None: every module of the package), in name order."""
-    package = Path(__file__).resolve().parents[1]
-    modules = _package_modules(package)
-    used = sorted(modules) if script is None else sorted(_imported_modules(Path(script), modules))
-    digest = hashlib.sha256()
-    for name in used:
-        path = modules[name]
-        digest.update(str(path.relative_to(package)).encode() + b"\0" + _code_of(path.read_text()).encode())
-    return digest.hexdigest()[:16]
-
-
-def _package_modules(package: Path) -> dict[str, Path]:
-    """{dotted module name: file} of every module of the package."""
-    modules = {}
-    for path in package.rglob("*.py"):
-        parts = path.relative_to(package.parent).with_suffix("").parts
-        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
-    return modules
-
-
-def _imported_modules(script: Path, modules: dict[str, Path]) -> set[str]:
-    """The modules of `modules` that `script` imports, transitively, with the packages on the way."""
-    seen: set[str] = set()
-    todo = _imports_of(script.read_text(), None)
-    while todo:
-        name = todo.pop()
-        parts = name.split(".")
-        for depth in range(1, len(parts) + 1):
-            prefix = ".".join(parts[:depth])
-            if prefix in modules and prefix not in seen:
-                seen.add(prefix)
-                package = prefix if modules[prefix].name == "__init__.py" else prefix.rpartition(".")[0]
-                todo |= _imports_of(modules[prefix].read_text(), package)
-    return seen
-
-
-def _imports_of(source: str, package: str | None) -> set[str]:
-    """Every name an import statement of `source` names (module and module.attribute), relative ones resolved
-    against `package`."""
-    names = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            names |= {alias.name for alias in node.names}
-        elif isinstance(node, ast.ImportFrom):
-            module = node.module or ""
-            if node.level and package is not None:
-                base = package.split(".")[:len(package.split(".")) - node.level + 1]
-                module = ".".join(base + ([module] if module else []))
-            names |= {module} | {f"{module}.{alias.name}" for alias in node.names}
-    return names
-
-
-def _code_of(source: str) -> str:
-    """The source's syntax tree as text, docstrings left out (comments are not in the tree)."""
-    tree = ast.parse(source)
-    for node in ast.walk(tree):
-        body = getattr(node, "body", None)
-        if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
-                and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str):
-            node.body = body[1:] or [ast.Pass()]
-    return ast.dump(tree)
-
-
 @dataclass(frozen=True)
 class RunSpec:
     """One run of a study: a problem, an algorithm, a seed and the shared settings."""
@@ -134,7 +68,8 @@ class RunSpec:
     def settings(self) -> dict:
         """What a run file must agree on to count as this run."""
         return {"problem": self.problem.key, "problem_digest": self.problem.digest(), "algorithm": self.algorithm,
-                "seed": self.seed, "n_evals": self.n_evals, "pop_size": self.pop_size, "rel_tol": self.rel_tol}
+                "seed": self.seed, "n_evals": self.n_evals, "pop_size": self.pop_size, "rel_tol": self.rel_tol,
+                "results_version": RESULTS_VERSION}
 
 
 @dataclass(frozen=True)

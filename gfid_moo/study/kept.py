@@ -1,8 +1,8 @@
 """Kept runs of the study scripts: a run's record is reused while the settings that made it are unchanged.
 
 A kept run is OUT/runs/NAME.json holding {"settings": ..., ...}; the settings name everything the run depends
-on: the study's own constants, the digests of the input files (problem files, data) and of the package code the
-study script can reach by its imports (study.definition.code_digest: comments and docstrings do not count).
+on: the study's own constants, the digests of the input files (problem files, data) and RESULTS_VERSION, which
+stands for the package's numbers: a refactor keeps them, and tests/test_results_version.py fails when they move.
 """
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ import json
 from pathlib import Path
 
 from gfid_moo.atomic import json_text, write_text_atomic
-from gfid_moo.study.definition import code_digest
+
+RESULTS_VERSION = 1  # bump when the package's numbers change; tests/test_results_version.py says when
 
 
 def file_digest(path) -> str:
@@ -19,10 +20,9 @@ def file_digest(path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
-def run_settings(script, inputs=(), **settings) -> dict:
-    """`settings` with the digests of the input files (by file name) and of the package code that the study
-    `script` (its .py file) imports."""
-    return {**settings, "inputs": {Path(p).name: file_digest(p) for p in inputs}, "code_digest": code_digest(script)}
+def run_settings(inputs=(), **settings) -> dict:
+    """`settings` with the digests of the input files (by file name) and the package's RESULTS_VERSION."""
+    return {**settings, "inputs": {Path(p).name: file_digest(p) for p in inputs}, "results_version": RESULTS_VERSION}
 
 
 def kept_run(path, settings: dict, fresh: bool = False) -> dict | None:

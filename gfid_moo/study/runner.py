@@ -5,7 +5,8 @@ atomically (temp file + os.replace) by the process that drives the study. The fi
 what the seed determines, so the same study gives byte-identical run files serially and on Dask;
 wall-clock times go to OUT/timing/<name>.json. On start, valid run files are kept, corrupt ones
 (unreadable, incomplete, or with contents of the wrong type or shape) are reported and redone,
-and a run file made with other settings stops the study.
+so are those of another RESULTS_VERSION (study.kept), and a run file made with other settings
+stops the study.
 """
 from __future__ import annotations
 
@@ -167,16 +168,22 @@ def scan_runs(study: StudyDefinition, out, fresh: bool = False) -> Scan:
             scan.corrupt.append((path, str(err)))
             scan.todo.append(spec)
             continue
-        if record["settings"] != spec.settings():
-            differ = {k: (record["settings"].get(k), v) for k, v in spec.settings().items()
-                      if record["settings"].get(k) != v}
+        settings = spec.settings()
+        if record["settings"] == settings:
+            scan.done[spec.name] = path
+        elif _without_version(record["settings"]) == _without_version(settings):
+            scan.todo.append(spec)  # made by a package whose numbers differ
+        else:
+            differ = {k: (record["settings"].get(k), v) for k, v in settings.items() if record["settings"].get(k) != v}
             conflicts.append(f"{path.name}: {', '.join(f'{k} {a!r} != {b!r}' for k, (a, b) in differ.items())}")
-            continue
-        scan.done[spec.name] = path
     if conflicts:
         raise RunConflictError(f"{runs_dir}: {len(conflicts)} run file(s) were made with other settings than "
                                f"{study.source}, e.g. {conflicts[0]}; remove them or choose another output folder")
     return scan
+
+
+def _without_version(settings: dict) -> dict:
+    return {key: value for key, value in settings.items() if key != "results_version"}
 
 
 # ---- the study -------------------------------------------------------------------------------
