@@ -16,6 +16,7 @@ from threadpoolctl import threadpool_limits
 
 from gfid_moo.algorithms.factory import make_algorithm
 from gfid_moo.search.identify import identify
+from gfid_moo.search.settings import SearchSettings
 from gfid_moo.problems.definition import ProblemDefinition
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,7 +61,7 @@ def main() -> None:
                 vectorised, looped, same = evaluations_per_second(problem, X, args.repeats)
                 print(f"  evaluations/s, {what} population of {len(X)}: vectorised {vectorised:,.0f}, "
                       f"per-individual loop {looped:,.0f}, ratio {vectorised / looped:.1f}x, identical: {same}")
-            result = identify(problem, "nsga2", seed=0, n_evals=args.evals, pop_size=args.pop)
+            result = identify(problem, SearchSettings(n_evals=args.evals, pop_size=args.pop))
             print(f"  NSGA-II, {result.n_eval} evaluations: {result.seconds:.1f} s wall, "
                   f"front of {len(result.F)}, chosen F = {np.round(result.F[result.chosen], 4).tolist()}")
 

@@ -15,6 +15,7 @@ from gfid_moo.greybox.structure import DEFAULT_STRUCTURE
 from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL
 from gfid_moo.paper import PAPER_TABLE_1
 from gfid_moo.robots.robot import DEFAULT_FRICTION_EPS, DEFAULT_STRIBECK_VELOCITY
+from gfid_moo.search.settings import SearchSettings
 from gfid_moo.errors import GfidMooError, UsageError
 
 class Progress:
@@ -378,11 +379,7 @@ def cmd_identify(args) -> int:
     out = check_output_dir(args.out, inputs=[args.problem, args.test, *_definition_files(definition)],
                            files=("pareto.csv", "model.json", "summary.json", "checkpoint/settings.json",
                                   "checkpoint/state.pkl", "checkpoint/front.csv"))
-    for option, value, minimum in (("--evals", args.evals, 1), ("--pop-size", args.pop_size, 2)):
-        if value < minimum:
-            raise UsageError(f"{option} must be >= {minimum}, got {value}")
-    if not (np.isfinite(args.tolerance) and args.tolerance >= 0):
-        raise UsageError(f"--tolerance must be a finite number >= 0, got {args.tolerance}")
+    search = SearchSettings.from_arguments(args)
     checkpoint = _identify_checkpoint(args, definition, out)
     data, test = definition.read_data(args.data, args.test) if args.data else (None, None)
     if args.test and not args.data:
@@ -396,8 +393,7 @@ def cmd_identify(args) -> int:
           f"(at most {problem.max_columns} columns), refit on {built.refit.n_samples}; "
           f"{problem.consequents} consequents, {problem.encoding} encoding, {problem.n_var} variables",
           file=sys.stderr)
-    result = identify(problem, args.algorithm, args.seed, args.evals, args.pop_size, args.tolerance,
-                      verbose=not args.quiet, checkpoint=checkpoint, **built.parts())
+    result = identify(built, search, verbose=not args.quiet, checkpoint=checkpoint)
     out.mkdir(parents=True, exist_ok=True)
     write_table(result.pareto_table(), out / "pareto.csv")
     fitted_on = built.members.data if built.members is not None and built.members.chooses else built.refit
@@ -410,7 +406,7 @@ def cmd_identify(args) -> int:
         fitted = ("training, validation: refitted on the training part; test: the model file, refitted "
                   f"on {built.final.n_samples} samples (training and validation parts)")
     chosen = {"F": result.F[result.chosen].tolist(), "fls": result.model.fls_names,
-              "rule": f"fewest MFs + rules within {args.tolerance:.0%} of the best {result.chosen_on} error, "
+              "rule": f"fewest MFs + rules within {search.rel_tol:.0%} of the best {result.chosen_on} error, "
                       "with a positive definite mass matrix",
               "errors": fitted, "mass_matrix": None if result.mass_matrix is None else result.mass_matrix.as_dict()}
     if result.fallback:
@@ -421,7 +417,7 @@ def cmd_identify(args) -> int:
     errors = result.chosen_errors()
     chosen.update({f"{part}_rel_rms_percent": values for part, values in errors.items()})
     summary = {
-        "problem": definition.label, "algorithm": args.algorithm, "seed": args.seed, "n_eval": result.n_eval,
+        "problem": definition.label, "algorithm": search.algorithm, "seed": search.seed, "n_eval": result.n_eval,
         "samples": {"data": built.data.n_samples, "training": built.training.n_samples,
                     "validation": built.validation.n_samples, "reduced": n_reduced, "fit": built.fit.n_samples,
                     "refit": built.refit.n_samples, "final": built.final.n_samples,
@@ -492,7 +488,7 @@ def _identify_checkpoint(args, definition, out: Path):
         settings["structure.robot"] = list(robot_identity(definition.structure_robot) or [definition.structure_robot])
     if definition.log_options().changed():
         settings["data preparation"] = repr(definition.log_options())
-    settings.update(algorithm=args.algorithm, seed=args.seed, n_evals=args.evals, pop_size=args.pop_size,
+    settings.update(algorithm=args.algorithm, seed=args.seed, n_evals=args.n_evals, pop_size=args.pop_size,
                     versions=f"gfid_moo {gfid_moo.__version__}, pymoo {pymoo.__version__}")
     checkpoint = Checkpoint(out / "checkpoint", settings)
     if args.restart:
@@ -674,12 +670,7 @@ def build_parser() -> argparse.ArgumentParser:
     identify.add_argument("--test", default=None, help="test data file (default: the problem's test path)")
     identify.add_argument("--urdf", default=None,
                           help="robot name or URDF file of a rigid_body structure (default: structure.robot)")
-    identify.add_argument("--algorithm", default="nsga2", help="mpga | nsga2 | smsemoa | agemoea2")
-    identify.add_argument("--seed", type=int, default=0)
-    identify.add_argument("--evals", type=int, default=10_000, help="budget of objective evaluations")
-    identify.add_argument("--pop-size", type=int, default=100)
-    identify.add_argument("--tolerance", type=float, default=0.05,
-                          help="choose the simplest model within this relative error of the best")
+    SearchSettings.add_arguments(identify)
     identify.add_argument("--out", required=True, help="output folder: pareto.csv, model.json, summary.json; "
                                                        "OUT/checkpoint while running (resumed on a restart)")
     identify.add_argument("--restart", action="store_true",

@@ -69,13 +69,14 @@ def identify_case(name: str, evals: int, folder: Path) -> None:
     from gfid_moo.greybox.model_file import save_model
     from gfid_moo.problems.definition import ProblemDefinition
     from gfid_moo.search.identify import Heartbeat, identify, member_errors
+    from gfid_moo.search.settings import SearchSettings
 
     start = time.perf_counter()
     definition = replace(ProblemDefinition.from_toml(ROOT / "problems" / CASES[name][1]), label=name)
     with threadpool_limits(1):
         built = definition.build()
         problem = built.problem
-        result = identify(problem, "nsga2", 0, evals, 100, callback=Heartbeat(name, evals), **built.parts())
+        result = identify(built, SearchSettings(n_evals=evals), callback=Heartbeat(name, evals))
         constants = problem.constant_model()
         constants_test = member_errors([constants], {"test": built.test}).iloc[0].tolist()
     case = {"settings": settings(name, evals), "fls": result.model.fls_names,
@@ -120,9 +121,11 @@ def rows(name: str, report: dict, noise: str) -> list[dict]:
 
 
 def main(argv=None) -> int:
+    from gfid_moo.search.settings import SearchSettings
+
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "control")
-    parser.add_argument("--evals", type=int, default=10_000)
+    parser.add_argument("--evals", type=int, default=SearchSettings.n_evals, help="budget of every search")
     parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
     parser.add_argument("--case", default=None, help=argparse.SUPPRESS)  # identify one case, in this process
     args = parser.parse_args(argv)

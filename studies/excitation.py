@@ -136,6 +136,7 @@ def fls_rows(name: str, setting: str, robot, planned, test) -> list[dict]:
     from gfid_moo.problems.definition import ProblemDefinition
     from gfid_moo.problems.greybox_fuzzy import joint_errors
     from gfid_moo.search.identify import Heartbeat, identify
+    from gfid_moo.search.settings import SearchSettings
 
     definition = replace(ProblemDefinition.from_toml(ROOT / "problems" / "real_arm.toml"), structure_robot=name,
                          label=f"{name}_{setting}")
@@ -144,8 +145,8 @@ def fls_rows(name: str, setting: str, robot, planned, test) -> list[dict]:
         path = planned.repeated(duration) if kind == "planned" else None
         data = simulate_pid(robot, n_samples=int(round(duration / DT_S)), seed=0, path=path)
         built = definition.build(data)
-        model = identify(built.problem, "nsga2", 0, FLS_EVALS, 100, callback=Heartbeat(
-            f"{name}, {setting}, {kind} {duration:g} s", FLS_EVALS), **built.parts()).model
+        model = identify(built, SearchSettings(n_evals=FLS_EVALS), callback=Heartbeat(
+            f"{name}, {setting}, {kind} {duration:g} s", FLS_EVALS)).model
         errors = joint_errors(model.predict(test), test)
         rows.append({"arm": name, "setting": setting, "fit": FLS_FIT, "path": kind, "seconds": duration, "seed": 0,
                      "mean": float(np.mean(errors)), "fls": model.fls_names,

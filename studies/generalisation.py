@@ -71,6 +71,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
 
     from gfid_moo.identification.base_parameters import fit_base_parameters
     from gfid_moo.search.identify import Heartbeat, identify, member_errors
+    from gfid_moo.search.settings import SearchSettings
     from gfid_moo.problems.definition import ProblemDefinition
     from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
     from gfid_moo.robots import load_robot
@@ -81,8 +82,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
     with threadpool_limits(1):
         built = definition.build()
         problem, test = built.problem, built.test
-        result = identify(problem, "nsga2", 0, evals, 100, callback=Heartbeat(name, evals),
-                          **{**built.parts(), "test": test})
+        result = identify(built, SearchSettings(n_evals=evals), callback=Heartbeat(name, evals))
         constants = member_errors([problem.constant_model()], {"test": test}).iloc[0].tolist()
         floor = fit_base_parameters(load_robot(case["robot"]), built.labelled).predict(test)
     return {
@@ -137,9 +137,11 @@ def figure(frame: pd.DataFrame, path: Path) -> None:
 
 
 def main(argv=None) -> int:
+    from gfid_moo.search.settings import SearchSettings
+
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "generalisation")
-    parser.add_argument("--evals", type=int, default=10_000)
+    parser.add_argument("--evals", type=int, default=SearchSettings.n_evals, help="budget of every search")
     parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
     parser.add_argument("--only", nargs="*", default=None, help="run only these cases (names as in the table)")
     parser.add_argument("--case", default=None, help=argparse.SUPPRESS)  # one case, in this process

@@ -52,6 +52,7 @@ def run(evals: int) -> dict:
     from gfid_moo.identification.least_squares import fit_constants
     from gfid_moo.problems.greybox_fuzzy import joint_errors
     from gfid_moo.search.identify import Heartbeat, identify
+    from gfid_moo.search.settings import SearchSettings
 
     start = time.perf_counter()
     problem_definition = definition()
@@ -61,8 +62,7 @@ def run(evals: int) -> dict:
     tests = {name: problem_definition.read_test(DATA / f"{name}.csv.gz", data.n_joints).with_measured(
         built.data.measured) for name in TESTS}
     tick = time.perf_counter()
-    result = identify(built.problem, "nsga2", 0, evals, 100, callback=Heartbeat("kinova_gen3", evals),
-                      **built.parts())
+    result = identify(built, SearchSettings(n_evals=evals), callback=Heartbeat("kinova_gen3", evals))
     seconds["search and choice"] = time.perf_counter() - tick
     structure = built.problem.layout.structure
     measured = built.data.measured.astype(float)
@@ -164,9 +164,11 @@ def figure(record: dict, path: Path) -> None:
 
 
 def main(argv=None) -> int:
+    from gfid_moo.search.settings import SearchSettings
+
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "real_robots")
-    parser.add_argument("--evals", type=int, default=10_000)
+    parser.add_argument("--evals", type=int, default=SearchSettings.n_evals, help="budget of every search")
     parser.add_argument("--fresh", action="store_true", help="rerun though the kept run is still valid")
     args = parser.parse_args(argv)
     from threadpoolctl import threadpool_limits

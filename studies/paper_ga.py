@@ -38,12 +38,13 @@ def run_one(mode: str, seed: int, n_evals: int) -> dict:
 
     from gfid_moo.problems.definition import load_problem
     from gfid_moo.search.identify import identify
+    from gfid_moo.search.settings import SearchSettings
 
     built = load_problem(ROOT / "problems" / MODES[mode])
     problem = built.problem
     problem.n_threads = 1  # one process per run
     with threadpool_limits(limits=1):
-        result = identify(problem, "mpga", seed, n_evals, POP_SIZE, **built.parts())
+        result = identify(built, SearchSettings("mpga", seed, n_evals, POP_SIZE))
     model, names = result.model, problem.layout.candidate_names
     relevant = model.fls.input_relevant
     used = model.fls_on & ~model.fls.is_constant

@@ -86,6 +86,7 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
     from gfid_moo.problems.definition import ProblemDefinition
     from gfid_moo.errors import SearchError
     from gfid_moo.search.identify import Heartbeat, identify
+    from gfid_moo.search.settings import SearchSettings
 
     start = time.perf_counter()
     name, seed, log_seconds, period_s, test_window = CASES[case]
@@ -121,13 +122,12 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
             models[constants_label] = percent(fit_constants(built.problem.layout.structure, built.labelled)
                                               .predict(test), test.tau)
             try:
-                result = identify(built.problem, "nsga2", 0, evals, 100, callback=heartbeat(label),
-                                  **{**built.parts(), "test": test})
+                result = identify(built, SearchSettings(n_evals=evals), callback=heartbeat(label), test=test)
             except SearchError as err:  # no member of a data-only structure is a physical robot: say so, show it
                 print(f"{case}, {label}: {err}; chosen again without the check", file=sys.stderr)
                 notes = {**notes, label: f"{err}: chosen without the mass-matrix check"}
-                result = identify(built.problem, "nsga2", 0, evals, 100, callback=heartbeat(label),
-                                  **{**built.parts(), "test": test, "positive_definite": False})
+                result = identify(built, SearchSettings(n_evals=evals), callback=heartbeat(label), test=test,
+                                  positive_definite=False)
                 models[f"{label}, no positive definite model"] = result.chosen_errors()["test"]
             else:
                 models[label] = result.chosen_errors()["test"]
@@ -179,9 +179,11 @@ def figure(runs: list[dict], path: Path) -> None:
 
 
 def main(argv=None) -> int:
+    from gfid_moo.search.settings import SearchSettings
+
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "real_robots")
-    parser.add_argument("--evals", type=int, default=10_000)
+    parser.add_argument("--evals", type=int, default=SearchSettings.n_evals, help="budget of every search")
     parser.add_argument("--only", nargs="*", default=None, choices=list(CASES))
     parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
     args = parser.parse_args(argv)

@@ -58,6 +58,7 @@ def paper_structure(folder: Path) -> dict:
     """The paper's evolved consequents and the paper's GA on the tiny problem."""
     from gfid_moo.problems.definition import ProblemDefinition
     from gfid_moo.search.identify import identify
+    from gfid_moo.search.settings import SearchSettings
 
     sys.path.insert(0, str(HERE))
     from conftest import tiny_problem
@@ -68,7 +69,7 @@ def paper_structure(folder: Path) -> dict:
     F = evolved.evaluate(_population(evolved, 6, 1), return_as_dictionary=True)["F"]
     path.write_text(path.read_text().replace('consequents = "evolve"', 'consequents = "lsq"'))
     built = ProblemDefinition.from_toml(path).build()
-    result = identify(built.problem, "mpga", 2, 200, 20, **built.parts())
+    result = identify(built, SearchSettings("mpga", 2, 200, 20))
     return {"evolved_objectives": F.ravel().tolist(), "mpga_front": np.sort(result.F, axis=0).ravel().tolist(),
             "mpga_chosen_test_error": list(result.chosen_errors()["test"])}
 

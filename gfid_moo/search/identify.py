@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from pymoo.core.algorithm import Algorithm
 from pymoo.core.callback import Callback
 from pymoo.core.decision_making import DecisionMaking
 from pymoo.core.duplicate import DefaultDuplicateElimination
@@ -16,14 +17,17 @@ from pymoo.optimize import minimize
 from threadpoolctl import threadpool_limits
 
 from gfid_moo.algorithms.factory import make_algorithm
+from gfid_moo.algorithms.multi_population_ga import MultiPopulationGA
 from gfid_moo.coding.gray_problem import GrayCodedProblem
 from gfid_moo.search.checkpoint import Checkpoint, CheckpointCallback
+from gfid_moo.search.settings import SearchSettings, check_settings
 from gfid_moo.data.budget import check_memory
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel
 from gfid_moo.greybox.mass_matrix import MassMatrixCheck, check_mass_matrix, has_inertia
 from gfid_moo.operators.archive import NonDominatedArchive
 from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem, joint_errors
+from gfid_moo.problems.definition import BuiltProblem
 from gfid_moo.problems.member_fit import MemberFit
 from gfid_moo.errors import SearchError, UsageError
 
@@ -41,10 +45,9 @@ class SimplestWithinTolerance(DecisionMaking):
     F[:, 0] is within rel_tol of the most precise one; ties go to the lower error (the paper: under the required
     precision, prefer structure). Rows with a non-finite error are never chosen; with none left, ValueError."""
 
-    def __init__(self, rel_tol: float = 0.05, **kwargs):
+    def __init__(self, rel_tol: float = SearchSettings.rel_tol, **kwargs):
         super().__init__(**kwargs)
-        if not (np.isfinite(rel_tol) and rel_tol >= 0):
-            raise UsageError(f"the tolerance must be a finite number >= 0, got {rel_tol}")
+        check_settings({"rel_tol": rel_tol}, {"rel_tol": "the tolerance"})
         self.rel_tol = rel_tol
 
     def do(self, F, *args, **kwargs) -> int:
@@ -172,16 +175,19 @@ def member_errors(models, parts: dict[str, JointData | None], predicted=None) ->
     return pd.DataFrame(columns)
 
 
-def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int = 0, n_evals: int = 10_000,
-             pop_size: int = 100, rel_tol: float = 0.05, verbose: bool = False, callback=None, *,
-             refit: JointData | None = None, validation: JointData | None = None,
-             test: JointData | None = None, final: JointData | None = None,
+def identify(problem, search: SearchSettings | None = None, *, algorithm: Algorithm | None = None,
+             verbose: bool = False, callback=None, refit: JointData | None = None,
+             validation: JointData | None = None, test: JointData | None = None, final: JointData | None = None,
              checkpoint: Checkpoint | None = None, members: MemberFit | None = None,
              joint_range: tuple | None = None, positive_definite: bool = True) -> Identification:
-    """Minimise the problem's objectives with `algorithm` for n_evals evaluations and choose the model among
-    the front's members: the simplest within rel_tol of the best held-out error, whose mass matrix is
-    positive definite at random states within joint_range (q_lower, q_upper; default: the problem's data;
-    positive_definite=False: no check, e.g. for synthetic models that are not robots).
+    """Minimise the problem's objectives as `search` says (default: SearchSettings()) and choose the model
+    among the front's members: the simplest within search.rel_tol of the best held-out error, whose mass
+    matrix is positive definite at random states within joint_range (q_lower, q_upper; default: the
+    problem's data; positive_definite=False: no check, e.g. for synthetic models that are not robots).
+
+    `problem` is a built problem file (gfid_moo.problems.definition.BuiltProblem), whose data parts are
+    used unless given, or a GreyBoxFuzzyProblem (or any pymoo problem) with the parts given one by one. `algorithm`, a
+    pymoo Algorithm, replaces search.algorithm's (pop_size then as the algorithm sets it).
 
     With `members` that choose (blocked cross-validation), every member is fitted on the members' data and
     scored by its mean held-out error. Otherwise every member's consequents are refitted on `refit` (lsq
@@ -192,35 +198,44 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
     With a `checkpoint`, the search saves its state there as it goes and, if the checkpoint holds a
     state of the same settings, continues from it (the result equals the uninterrupted run's); a
     state of other settings raises CheckpointError. The caller removes the checkpoint when done."""
-    if not (isinstance(n_evals, (int, np.integer)) and n_evals >= 1):
-        raise UsageError(f"the evaluation budget must be an integer >= 1, got {n_evals!r}")
-    if not (isinstance(pop_size, (int, np.integer)) and pop_size >= 2):
-        raise UsageError(f"the population size must be an integer >= 2, got {pop_size!r}")
-    decision = SimplestWithinTolerance(rel_tol)  # checks the tolerance before the work
+    search = SearchSettings() if search is None else search
+    if not isinstance(search, SearchSettings):
+        raise UsageError(f"search must be a SearchSettings, got {type(search).__name__}")
+    if isinstance(problem, BuiltProblem):
+        given = dict(refit=refit, validation=validation, test=test, final=final, members=members,
+                     joint_range=joint_range)
+        parts = {**problem.parts(), **{name: part for name, part in given.items() if part is not None}}
+        refit, validation, test, final, members, joint_range = (parts[name] for name in given)
+        problem = problem.problem
+    if algorithm is not None and not isinstance(algorithm, Algorithm):
+        raise UsageError(f"algorithm must be a pymoo Algorithm, got {type(algorithm).__name__}")
+    seed, n_evals, pop_size = search.seed, search.n_evals, getattr(algorithm, "pop_size", search.pop_size)
+    name = search.algorithm if algorithm is None else type(algorithm).__name__.lower()
+    decision = SimplestWithinTolerance(search.rel_tol)
     run_problem = problem
-    if algorithm == "mpga" and problem.vtype is not bool:
+    if (name == "mpga" or isinstance(algorithm, MultiPopulationGA)) and problem.vtype is not bool:
         run_problem = GrayCodedProblem(problem, n_bits=problem.n_bits)
     check_memory(pop_size * (INDIVIDUAL_BYTES + 8 * FLOATS_PER_VARIABLE * run_problem.n_var),
                  f"pop_size = {pop_size} ({run_problem.n_var} variables)")
-    archive, search = ArchiveCallback(), None
+    archive, moea = ArchiveCallback(), None
     extra = [callback] if callback is not None else []
     if checkpoint is not None:
-        checkpoint.settings.update(algorithm=algorithm, seed=int(seed), n_evals=int(n_evals), pop_size=int(pop_size))
+        checkpoint.settings.update(algorithm=name, seed=int(seed), n_evals=int(n_evals), pop_size=int(pop_size))
         problems = {"problem": problem, "run_problem": run_problem}
         saved = checkpoint.load(problems)
         if saved is not None:
-            search, archive = saved
+            moea, archive = saved
         extra.insert(0, CheckpointCallback(checkpoint, archive, problems))
     start = time.perf_counter()
-    if search is None:
-        search = make_algorithm(algorithm, run_problem, pop_size)
+    if moea is None:
+        moea = make_algorithm(name, run_problem, pop_size) if algorithm is None else algorithm
     else:  # set up already: minimize continues it (pymoo/optimize.py)
-        search.callback = _Chain([archive] + extra)
-    result = minimize(run_problem, search, ("n_evals", n_evals), seed=seed, verbose=verbose,
+        moea.callback = _Chain([archive] + extra)
+    result = minimize(run_problem, moea, ("n_evals", n_evals), seed=seed, verbose=verbose,
                       callback=_Chain([archive] + extra), copy_algorithm=False)
     X, F = archive.X, archive.F
     if X is None:
-        raise SearchError(f"{algorithm} found no feasible solution in {n_evals} evaluations")
+        raise SearchError(f"{name} found no feasible solution in {n_evals} evaluations")
     if run_problem is not problem:
         X = run_problem.decode(X)
     n_threads = getattr(problem, "n_threads", 1)
@@ -240,7 +255,7 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
         models = parallel_map(lambda x: problem.model(x, refit), X, n_threads)
         if any(model is None for model in models):  # a plain pymoo problem: no models to refit or check
             chosen = decision.do(F)
-            return Identification(problem, algorithm, seed, X, F, chosen, None, archive.history,
+            return Identification(problem, name, seed, X, F, chosen, None, archive.history,
                                   result.algorithm.evaluator.n_eval, time.perf_counter() - start,
                                   pd.DataFrame(index=range(len(X))), "training objective", None)
         parts = {"training": refit if refit is not None else getattr(problem, "training", None),
@@ -264,7 +279,7 @@ def identify(problem: GreyBoxFuzzyProblem, algorithm: str = "nsga2", seed: int =
     if test is not None and test.n_samples:
         model_test = [float(e) for e in joint_errors(model.predict(test), test)]
     seconds = time.perf_counter() - start
-    return Identification(problem, algorithm, seed, X, F, chosen, model, archive.history,
+    return Identification(problem, name, seed, X, F, chosen, model, archive.history,
                           result.algorithm.evaluator.n_eval, seconds, errors, chosen_on, model_test, check, fallback)
 
 

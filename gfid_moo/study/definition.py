@@ -7,7 +7,7 @@
     n_evals = 6000            # the evaluation budget of every run, or one per problem (the same for
                               # every algorithm): n_evals = { scara = 1000, zdt1 = 4000 }
     pop_size = 100
-    rel_tol = 0.05            # choose the simplest model within 5% of the best training error
+    rel_tol = 0.05            # optional: choose the simplest model within 5% of the best training error
     [quick]                   # optional overrides for --quick (label defaults to label + "_quick")
     seeds = 3
 """
@@ -21,6 +21,7 @@ from gfid_moo.algorithms.factory import ALGORITHMS
 from gfid_moo.algorithms.multi_population_ga import DEFAULT_SUBPOPULATIONS
 from gfid_moo.toml_file import check_type, read_toml
 from gfid_moo.errors import GfidMooError
+from gfid_moo.search.settings import SearchSettings, check_settings
 from gfid_moo.study.kept import RESULTS_VERSION
 
 PYMOO_PREFIX = "pymoo:"
@@ -80,7 +81,7 @@ class StudyDefinition:
     seeds: tuple[int, ...]
     n_evals: int | dict  # one budget, or {problem key: budget}
     pop_size: int
-    rel_tol: float = 0.05
+    rel_tol: float = SearchSettings.rel_tol
     source: str = field(default="<code>", compare=False)
 
     @classmethod
@@ -101,7 +102,7 @@ class StudyDefinition:
                 raise StudyFileError(f"{src}: missing key {key!r}")
         values = {k: v for k, v in spec.items() if k != "quick"}
         values.setdefault("label", Path(src).stem)
-        values.setdefault("rel_tol", 0.05)
+        values.setdefault("rel_tol", SearchSettings.rel_tol)
         where = dict.fromkeys(values, "")
         if quick:
             values["label"] = overrides.get("label", values["label"] + "_quick")
@@ -145,8 +146,8 @@ class StudyDefinition:
             raise StudyFileError(f"{at('seeds')} must be a count >= 1 or a list of integers >= 0, got {list(self.seeds)}")
         if len(set(self.seeds)) != len(self.seeds):
             raise StudyFileError(f"{at('seeds')} lists a seed twice: {list(self.seeds)}")
-        if self.pop_size < 4:
-            raise StudyFileError(f"{at('pop_size')} must be >= 4, got {self.pop_size}")
+        check_settings({"pop_size": self.pop_size, "rel_tol": self.rel_tol},
+                       {"pop_size": at("pop_size"), "rel_tol": at("rel_tol")}, StudyFileError)
         if "mpga" in self.algorithms and self.pop_size % DEFAULT_SUBPOPULATIONS:
             raise StudyFileError(f"{at('pop_size')} must be a multiple of {DEFAULT_SUBPOPULATIONS} for mpga "
                                  f"({DEFAULT_SUBPOPULATIONS} subpopulations), got {self.pop_size}")
@@ -160,8 +161,6 @@ class StudyDefinition:
             if not isinstance(budget, int) or isinstance(budget, bool) or budget < self.pop_size:
                 raise StudyFileError(f"{at('n_evals')} must be an integer >= pop_size ({self.pop_size}), "
                                      f"got {budget!r} for {problem.key}")
-        if not 0 <= self.rel_tol < 1:
-            raise StudyFileError(f"{at('rel_tol')} must be in [0, 1), got {self.rel_tol}")
 
     def runs(self) -> list[RunSpec]:
         """Every (problem, algorithm, seed), problem-major."""
