@@ -70,9 +70,9 @@ def case_settings(case: str, evals: int) -> dict:
 
 
 def percent(predicted, measured) -> list[float]:
-    from gfid_moo.identification.least_squares import relative_rms_error
+    from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
 
-    return (100 * relative_rms_error(predicted, measured)).tolist()
+    return relative_rms_percent(predicted, measured).tolist()
 
 
 def run_arm(case: str, evals: int, folder: Path) -> dict:

@@ -55,7 +55,7 @@ def test_rank_deficient_data_names_the_inseparable_unknowns():
 
 
 def test_fewer_samples_than_unknowns_is_rejected():
-    with pytest.raises(DataError, match="fewer equations than the 15 unknowns"):
+    with pytest.raises(DataError, match="fewer than the 15 unknowns"):
         fit_constants(load_structure("scara_paper", 4), random_joint_data(3, 4))
 
 

@@ -9,6 +9,8 @@ import numpy as np
 
 from gfid_moo.errors import UsageError
 
+MAX_MFS = 9  # per input, in problem and model files: the rule grid grows as the product over inputs
+
 
 class GeneSlices(NamedTuple):
     """Column ranges of one chromosome; see `TSKLayout` for the order inside each range."""

@@ -8,12 +8,12 @@ import numpy as np
 
 from gfid_moo.atomic import json_text, write_text_atomic
 from gfid_moo.fuzzy import TSKLayout, TSKPopulation
+from gfid_moo.fuzzy.layout import MAX_MFS
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel
 from gfid_moo.greybox.rigid_body import RigidBody, embedded_spec, urdf_digest
 from gfid_moo.greybox.structure import GreyBoxStructure, StructureError
 from gfid_moo.errors import GfidMooError, UsageError
 
-MAX_MFS = 9  # per input, as problem files allow (gfid_moo.problems.definition.MAX_MFS)
 
 FORMAT = "gfid_moo.fuzzy_greybox_model/1"
 

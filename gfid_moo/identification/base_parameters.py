@@ -23,7 +23,7 @@ from scipy.linalg import solve_triangular
 
 from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.greybox.rigid_body import independent_columns
-from gfid_moo.identification.least_squares import triangular_factor
+from gfid_moo.identification.least_squares import condition_number, triangular_factor
 from gfid_moo.robots.regressor import (  # noqa: F401 (INERTIAL_NAMES: part of this module's API)
     INERTIAL_NAMES, rigid_body_column_names, rigid_body_parameters, rigid_body_regressor,
 )
@@ -126,7 +126,7 @@ def fit_base_parameters(robot: Robot, data: JointData, *, rtol: float = DEFAULT_
     s = np.linalg.svd(r, compute_uv=False)
     model = BaseParameterModel(
         robot=robot, columns_=columns, names_=[column_names(robot)[c] for c in columns], x_=x, rank_=n,
-        n_columns_=sample.shape[2], cond_=float(s[0] / s[-1]), residual_rms_=np.zeros(robot.n_joints),
+        n_columns_=sample.shape[2], cond_=condition_number(s), residual_rms_=np.zeros(robot.n_joints),
         n_samples_=k,
     )
     residual = data.tau - model.predict(data)

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from gfid_moo.data.joint_data import DataError, JointData
-from gfid_moo.greybox.regressor import regressor_blocks
+from gfid_moo.greybox.regressor import check_enough_rows, regressor_blocks
 from gfid_moo.greybox.structure import GreyBoxStructure
 from gfid_moo.errors import UsageError
 
@@ -130,11 +130,7 @@ def fit_constants(
     joint's equations (weighted least squares; None: the paper's plain least squares). Data that cannot
     separate the unknowns are refused, unless min_norm: then the minimum-norm solution (eq. 9 on the
     rank's singular values) is returned, its rank_ below the number of constants."""
-    if data.n_samples * data.n_joints < structure.n_unknowns:
-        raise DataError(
-            f"{data.source}: {data.n_samples} samples x {data.n_joints} joints give fewer equations than the "
-            f"{structure.n_unknowns} unknowns of structure {structure.label!r}"
-        )
+    check_enough_rows(structure, data)
     constant = structure.constant_indices  # FLS-only unknowns are zero in the constant model
     blocks = (regressor_blocks(structure, data) if blocks is None else blocks)[:, :, constant]
     weights = np.ones(data.n_joints) if joint_weights is None else np.asarray(joint_weights, dtype=float)

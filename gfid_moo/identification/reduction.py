@@ -32,7 +32,7 @@ from typing import Sequence
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from gfid_moo.identification.least_squares import column_rms
+from gfid_moo.identification.least_squares import column_rms, condition_number, singular_values
 from gfid_moo.identification.reduction_kernels import corrected_bounds, refine, stage1_bounds
 from gfid_moo.errors import UsageError
 
@@ -682,8 +682,8 @@ def reduce_training_set(
                 break
         n_exact = scan.n_exact
         sel = np.array(selected, dtype=np.int64)
-        cond_scaled = _svd_cond(blocks_s[sel].reshape(-1, n))
-        cond_unscaled = _svd_cond(blocks[sel].reshape(-1, n))
+        cond_scaled = condition_number(singular_values(blocks_s[sel].reshape(-1, n)))
+        cond_unscaled = condition_number(singular_values(blocks[sel].reshape(-1, n)))
     return ReductionResult(
         selected_=sel,
         cond_=cond_scaled,
@@ -724,6 +724,3 @@ def _converged(prev, cur, n, sn, tol):
     return abs(smax / smax0 - 1) <= tol and abs(smin / smin0 - 1) <= tol
 
 
-def _svd_cond(matrix):
-    s = np.linalg.svd(matrix, compute_uv=False)
-    return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")

@@ -13,6 +13,7 @@ from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.data.preparation import RESAMPLE_METHODS, LogOptions
 from gfid_moo.data.split import contiguous_split, evenly_spaced
 from gfid_moo.fuzzy import TSKLayout
+from gfid_moo.fuzzy.layout import MAX_MFS
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout
 from gfid_moo.greybox.regressor import regressor_blocks
 from gfid_moo.greybox.structure import (
@@ -36,7 +37,6 @@ FIT_SETS = ("sized", "reduced", "all")
 VALIDATION_METHODS = ("cv", "split")
 BACKBONE_FITS = ("consistent", "least_squares")
 LOG_DEFAULTS = {f.name: f.default for f in fields(LogOptions)}  # the [data] preparation settings, as LogOptions
-MAX_MFS = 9  # per input: the rule grid grows as the product over inputs
 
 
 class ProblemFileError(GfidMooError, ValueError):
