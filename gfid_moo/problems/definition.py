@@ -3,6 +3,7 @@ encoding, mode. Every setting is one field of `ProblemDefinition`: its TOML key,
 default are written there once, and the reader, the checks and `build` take them from it."""
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -37,6 +38,7 @@ FIT_SETS = ("sized", "reduced", "all")
 VALIDATION_METHODS = ("cv", "split")
 BACKBONE_FITS = ("consistent", "least_squares")
 LOG_DEFAULTS = {f.name: f.default for f in fields(LogOptions)}  # the [data] preparation settings, as LogOptions
+PROBLEM_DEFAULTS = {name: p.default for name, p in inspect.signature(GreyBoxFuzzyProblem).parameters.items()}
 
 
 class ProblemFileError(GfidMooError, ValueError):
@@ -126,16 +128,18 @@ class ProblemDefinition:
     mfs_per_input: tuple[int, ...] | int = setting("fuzzy.mfs_per_input", 2, (int, list))
     spread: tuple[float, float] = setting("fuzzy.spread", (0.05, 1.0), list)
     consequent_range: float = setting("fuzzy.consequent_range", 0.5, float)
-    fls_switch: bool = setting("fuzzy.fls_switch", True, bool)
-    encoding: str = setting("encoding.type", "real", str, ENCODINGS)
-    bits: int = setting("encoding.bits", 12, int)
-    mutation: str = setting("encoding.mutation", "expressed", str, MUTATIONS,
+    fls_switch: bool = setting("fuzzy.fls_switch", PROBLEM_DEFAULTS["fls_switch"], bool)
+    encoding: str = setting("encoding.type", PROBLEM_DEFAULTS["encoding"], str, ENCODINGS)
+    bits: int = setting("encoding.bits", PROBLEM_DEFAULTS["n_bits"], int)
+    mutation: str = setting("encoding.mutation", PROBLEM_DEFAULTS["mutation"], str, MUTATIONS,
                             doc="bit flips of Gray-coded searches: expressed = only bits that change the model; "
                                 "bitflip = every bit at 1 / n_var (the paper)")
-    consequents: str = setting("identification.consequents", "lsq", str, CONSEQUENT_MODES)
-    error: str = setting("identification.error", "relative_rms", str, ERROR_MEASURES)
-    ridge: float = setting("identification.ridge", 1e-6, float)
-    error_estimate: str = setting("identification.error_estimate", "loo", str, ERROR_ESTIMATES)
+    consequents: str = setting("identification.consequents", PROBLEM_DEFAULTS["consequents"], str,
+                               CONSEQUENT_MODES)
+    error: str = setting("identification.error", PROBLEM_DEFAULTS["error_measure"], str, ERROR_MEASURES)
+    ridge: float = setting("identification.ridge", PROBLEM_DEFAULTS["ridge"], float)
+    error_estimate: str = setting("identification.error_estimate", PROBLEM_DEFAULTS["error_estimate"], str,
+                                 ERROR_ESTIMATES)
     backbone: str = setting("identification.backbone", "consistent", str, BACKBONE_FITS,
                             doc="rigid_body only: consistent = every body's inertial parameters, armature and "
                                 "friction, physically consistent, regularised toward the URDF (strength by "
@@ -148,7 +152,7 @@ class ProblemDefinition:
     torque_floor: float = setting("data.torque_floor", DEFAULT_TORQUE_FLOOR, float,
                                   doc="on a backbone, a torque column whose standard deviation over the data is "
                                       "below this share of the URDF model's there holds no measurement")
-    joint_weights: str = setting("identification.joint_weights", "none", str, JOINT_WEIGHTS,
+    joint_weights: str = setting("identification.joint_weights", PROBLEM_DEFAULTS["joint_weights"], str, JOINT_WEIGHTS,
                                  doc="least-squares consequents: each joint's equations weighed by 1 / its RMS "
                                      "residual under the constants (residual), as the error weighs the joint "
                                      "(error), or alike (none)")
