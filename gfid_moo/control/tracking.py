@@ -19,8 +19,9 @@ import numpy as np
 from gfid_moo.data.budget import check_memory
 from gfid_moo.data.excitation import FourierPath, excitation_path
 from gfid_moo.data.joint_data import JointData
-from gfid_moo.data.simulation import (DEFAULT_BANDWIDTH_RAD_S, NOISE_STREAM, TEST_STREAM, WARMUP_S, NoiseModel,
-                                      PIDGains, _check_friction_step, _desired, _run_pid, pid_gains)
+from gfid_moo.data.closed_loop import (DEFAULT_BANDWIDTH_RAD_S, PIDGains, check_friction_step, desired_motion,
+                                       pid_gains, run_pid)
+from gfid_moo.data.simulation import NOISE_STREAM, TEST_STREAM, WARMUP_S, NoiseModel
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel
 from gfid_moo.robots import robot_identity
 from gfid_moo.robots.robot import Robot
@@ -170,7 +171,7 @@ class TrackingTask:
     def desired(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """t [s], q_d, dq_d at every control instant, the warm-up (t < 0) included."""
         t_ctrl = (np.arange(self.n_warmup + self.n_steps) - self.n_warmup) * self.h_s
-        q_des, dq_des, _ = _desired(self.path, t_ctrl, self.n_warmup, self.n_steps, self.h_s)
+        q_des, dq_des, _ = desired_motion(self.path, t_ctrl, self.n_warmup, self.n_steps, self.h_s)
         return t_ctrl, q_des, dq_des
 
     def gains(self, q_des: np.ndarray | None = None) -> PIDGains:
@@ -188,14 +189,14 @@ class TrackingTask:
         dq_noise = rng.standard_normal(q_des.shape) * dq_std
         gains = self.gains(q_des)
         if robot.has_nonlinear_friction:
-            _check_friction_step(robot, gains, self.bandwidth_rad_s, h_s)
+            check_friction_step(robot, gains, self.bandwidth_rad_s, h_s)
         tau_ff = None
         if feedforward is not None:
             tau_ff = np.asarray(feedforward(*self.path.evaluate(t_ctrl + 0.5 * h_s)), dtype=float)
             if tau_ff.shape != q_des.shape or not np.all(np.isfinite(tau_ff)):
                 raise ControlError(f"{controller}: the feedforward torque must be finite with shape {q_des.shape}")
         held = np.empty_like(q_des)
-        q, _, _ = _run_pid(robot, gains, q_des - q_noise, dq_des - dq_noise, h_s, 1, n_warmup, progress,
+        q, _, _ = run_pid(robot, gains, q_des - q_noise, dq_des - dq_noise, h_s, 1, n_warmup, progress,
                            held=held, feedforward=tau_ff)
         error = q - q_des[n_warmup:]
         if not np.all(np.isfinite(error)):
