@@ -17,22 +17,7 @@ from gfid_moo.paper import PAPER_TABLE_1
 from gfid_moo.robots.robot import DEFAULT_FRICTION_EPS, DEFAULT_STRIBECK_VELOCITY
 from gfid_moo.search.settings import SearchSettings
 from gfid_moo.errors import GfidMooError, UsageError
-
-class Progress:
-    """A one-line progress display on stderr (silent when stderr is not a terminal, unless forced)."""
-
-    def __init__(self, label: str, enabled: bool | None = None):
-        self.label = label
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self._last = -1
-
-    def __call__(self, fraction: float) -> None:
-        percent = int(100 * fraction)
-        if self.enabled and percent != self._last:
-            self._last = percent
-            end = "\n" if percent >= 100 else ""
-            print(f"\r{self.label}: {percent:3d}%", end=end, file=sys.stderr, flush=True)
-
+from gfid_moo.progress import Progress
 
 def _structure_for(args, n_joints: int):
     from gfid_moo.greybox.structure import load_structure
@@ -535,42 +520,19 @@ def cmd_predict(args) -> int:
 
 def cmd_control(args) -> int:
     """Track a path the model was not trained on: the PID alone, with the model's feedforward, with the true model's."""
-    from gfid_moo.atomic import check_output_dir, write_text_atomic
-    from gfid_moo.control import (CONTROL_RATE_HZ, TrackingTask, check_model, check_model_robot, compare_controllers,
-                                  tracking_path)
-    from gfid_moo.control.report import summary, tracking_figure, tracking_table
-    from gfid_moo.data.files import write_table
-    from gfid_moo.data.simulation import NoiseModel
-    from gfid_moo.greybox.model_file import load_model, recorded_robot
-    from gfid_moo.robots import load_robot
+    from gfid_moo.control import CONTROL_RATE_HZ
+    from gfid_moo.control.comparison import compare_model_files
 
-    out = check_output_dir(args.out, inputs=[args.model, args.constants, args.robot],
-                           files=("tracking.csv", "tracking.json", "tracking.png"))
-    robot = load_robot(args.robot)
     files = {"model": args.model, **({"constants": args.constants} if args.constants else {})}
-    models = {name: load_model(path) for name, path in files.items()}
-    for name, model in models.items():
-        label = f"{files[name]} (--{name})" if name == "constants" else files[name]
-        check_model(model, robot, label)
-        check_model_robot(recorded_robot(files[name]), args.robot, label)
-    noise = NoiseModel.none() if args.no_noise else NoiseModel()
-    task = TrackingTask(robot, tracking_path(robot, args.path, args.duration, args.seed), args.duration,
-                        noise=noise, seed=args.seed)
-    start = time.perf_counter()
-    runs = compare_controllers(task, models, Progress(f"control {robot.name}"))
-    seconds = time.perf_counter() - start
-    table = tracking_table(runs, task)
-    report = summary(runs, task, {"models": files, "path": {"kind": args.path, "seed": args.seed}})
-    out.mkdir(parents=True, exist_ok=True)
-    write_table(table, out / "tracking.csv")
-    write_text_atomic(out / "tracking.json", _json(report) + "\n")
-    tracking_figure(runs, task, out / "tracking.png")
+    comparison = compare_model_files(args.robot, files, args.out, args.path, args.seed, args.duration,
+                                     noise=not args.no_noise, progress=Progress(f"control {args.robot}"))
+    report, table, robot, out = comparison.report, comparison.table, comparison.task.robot, Path(args.out)
     if args.json:
         print(_json(report))
         return 0
-    kind = "noise-free" if noise.is_none else "the data generation's sensor noise"
+    kind = "noise-free" if args.no_noise else "the data generation's sensor noise"
     print(f"{robot.name}: {args.path} path (seed {args.seed}), {args.duration:g} s at {CONTROL_RATE_HZ:g} Hz "
-          f"(zero-order hold, explicit midpoint), {kind}; {seconds:.1f} s")
+          f"(zero-order hold, explicit midpoint), {kind}; {comparison.seconds:.1f} s")
     print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     for name, ratio in report["ratios"].items():
         print(f"{name}: RMS error {ratio['worst_pid_over_model']:.3g}x below the PID alone, "

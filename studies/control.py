@@ -89,24 +89,23 @@ def identify_case(name: str, evals: int, folder: Path) -> None:
 
 
 def control(name: str, runs: Path, out: Path, noise_free: bool, fresh: bool) -> dict:
-    """The tracking report of `gfid-moo control` on the case's models, kept in out/kept.json with the settings it
-    depends on (the case's identification, the models' bytes, the control arguments)."""
-    from gfid_moo.cli import main as gfid_moo
+    """The tracking report of the case's models (as `gfid-moo control` makes it), kept in out/kept.json with the
+    settings it depends on (the case's identification, the models' bytes, the control options)."""
+    from gfid_moo.control.comparison import OUTPUTS, compare_model_files
+    from gfid_moo.progress import Progress
     from gfid_moo.study.kept import file_digest, keep_run, kept_run
 
     options = ["--robot", CASES[name][0], "--path", "test", "--seed", str(PATH_SEED), "--duration", str(DURATION_S)]
     options += ["--no-noise"] if noise_free else []
-    argv = ["control", str(runs / "model.json"), "--constants", str(runs / "constants.json"), "--out", str(out),
-            *options]
     settings = {"case": json.loads((runs / "case.json").read_text())["settings"], "options": options,
                 "models": {f: file_digest(runs / f) for f in ("model.json", "constants.json")}}
-    outputs = [out / f for f in ("tracking.json", "tracking.csv", "tracking.png")]
     record = kept_run(out / "kept.json", settings, fresh)
-    if record is not None and all(f.exists() for f in outputs):
+    if record is not None and all((out / f).exists() for f in OUTPUTS):
         return record["report"]
-    if gfid_moo(argv) != 0:
-        raise SystemExit(f"control: gfid-moo {' '.join(argv)} failed")
-    return keep_run(out / "kept.json", settings, {"report": json.loads((out / "tracking.json").read_text())})["report"]
+    files = {"model": str(runs / "model.json"), "constants": str(runs / "constants.json")}
+    comparison = compare_model_files(CASES[name][0], files, out, "test", PATH_SEED, DURATION_S, noise=not noise_free,
+                                     progress=Progress(f"control {name}"))
+    return keep_run(out / "kept.json", settings, {"report": comparison.report})["report"]
 
 
 def rows(name: str, report: dict, noise: str) -> list[dict]:

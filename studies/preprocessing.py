@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from gfid_moo.cli import Progress
+from gfid_moo.progress import Progress
 from gfid_moo.paper import PAPER_TABLE_1
 from gfid_moo.atomic import write_text_atomic
 from gfid_moo.data.files import write_table

@@ -6,7 +6,7 @@ import gfid_moo
 
 PACKAGE = Path(gfid_moo.__file__).parent
 LAYERS = [  # low to high; a module imports only from its own layer or below
-    {"atomic", "toml_file", "paper", "errors"},
+    {"atomic", "toml_file", "paper", "errors", "progress"},
     {"data", "robots"},
     {"fuzzy", "coding"},
     {"greybox"},
@@ -82,3 +82,12 @@ def test_the_import_graph_has_no_loop():
     for node in edges:
         if node not in state:
             visit(node, [])
+
+
+def test_no_module_imports_another_modules_private_names():
+    sources = [*PACKAGE.rglob("*.py"), *(PACKAGE.parent / "studies").glob("*.py"),
+               *(PACKAGE.parent / "benchmarks").glob("*.py")]
+    private = [(str(path.relative_to(PACKAGE.parent)), node.module, alias.name) for path in sources
+               for node in ast.walk(ast.parse(path.read_text())) if isinstance(node, ast.ImportFrom)
+               and (node.module or "").startswith("gfid_moo") for alias in node.names if alias.name.startswith("_")]
+    assert not private, f"imports of private names: {private}"
