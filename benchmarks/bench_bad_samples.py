@@ -27,12 +27,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def identify_case(problem_file: str, data, test, robust: str, evals: int):
     from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.search.identify import identify
     from gfid_moo.search.settings import SearchSettings
 
     definition = replace(ProblemDefinition.from_toml(ROOT / "problems" / problem_file), robust=robust)
     start = time.perf_counter()
-    built = definition.build(data, test)
+    built = build_problem(definition, data, test)
     result = identify(built, SearchSettings(n_evals=evals))
     left_out = built.data.meta.get("robust", {}).get("samples_left_out", 0)
     return np.array(result.model_test_errors), time.perf_counter() - start, left_out

@@ -1,4 +1,4 @@
-"""The targets of issue 21: `gfid-moo excite` time, and 20 s of plan against 20 s and 60 s of random path.
+"""The experiment planner's figures: `gfid-moo excite` time, and 20 s of plan against 20 s and 60 s of random path.
 
     python benchmarks/bench_excitation.py [--robots ur5 panda] [--seeds 10] [--evals 12000]
 

@@ -18,6 +18,7 @@ from gfid_moo.algorithms.factory import make_algorithm
 from gfid_moo.search.identify import identify
 from gfid_moo.search.settings import SearchSettings
 from gfid_moo.problems.definition import ProblemDefinition
+from gfid_moo.problems.pipeline import build_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -50,7 +51,7 @@ def main() -> None:
     with threadpool_limits(1):
         for name in ("scara.toml", "scara_paper.toml"):
             start = time.perf_counter()
-            built = ProblemDefinition.from_toml(ROOT / "problems" / name).build()
+            built = build_problem(ProblemDefinition.from_toml(ROOT / "problems" / name))
             problem = built.problem
             print(f"\n{name}: built in {time.perf_counter() - start:.1f} s, {problem.consequents} consequents, "
                   f"{problem.encoding} encoding, {problem.n_var} variables, "

@@ -354,6 +354,7 @@ def cmd_identify(args) -> int:
     from gfid_moo.greybox.model_file import save_model
     from gfid_moo.search.identify import identify, member_errors
     from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.problems.pipeline import build_problem
 
     start = time.perf_counter()
     definition = ProblemDefinition.from_toml(args.problem)
@@ -369,12 +370,12 @@ def cmd_identify(args) -> int:
     data, test = definition.read_data(args.data, args.test) if args.data else (None, None)
     if args.test and not args.data:
         test = definition.read_test(args.test)
-    built = definition.build(data, test)
+    built = build_problem(definition, data, test)
     print_data_notes(built.data, built.test if definition.log_options().has_test_part else None)
     problem = built.problem
     n_reduced = 0 if built.reduction is None else len(built.reduction.selected_)
     print(f"{built.data.n_samples} samples: training part {built.training.n_samples}, validation "
-          f"{built.validation.n_samples}, reduced set {n_reduced}, GA fit set {built.fit.n_samples} "
+          f"{built.validation.n_samples}, reduced set {n_reduced}, GA fit set {built.fit_set.n_samples} "
           f"(at most {problem.max_columns} columns), refit on {built.refit.n_samples}; "
           f"{problem.consequents} consequents, {problem.encoding} encoding, {problem.n_var} variables",
           file=sys.stderr)
@@ -404,7 +405,7 @@ def cmd_identify(args) -> int:
     summary = {
         "problem": definition.label, "algorithm": search.algorithm, "seed": search.seed, "n_eval": result.n_eval,
         "samples": {"data": built.data.n_samples, "training": built.training.n_samples,
-                    "validation": built.validation.n_samples, "reduced": n_reduced, "fit": built.fit.n_samples,
+                    "validation": built.validation.n_samples, "reduced": n_reduced, "fit": built.fit_set.n_samples,
                     "refit": built.refit.n_samples, "final": built.final.n_samples,
                     "test": 0 if built.test is None else built.test.n_samples},
         "unmeasured_torques": built.data.meta.get("unmeasured_torques", []),

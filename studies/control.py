@@ -68,13 +68,14 @@ def identify_case(name: str, evals: int, folder: Path) -> None:
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.greybox.model_file import save_model
     from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.search.identify import Heartbeat, identify, member_errors
     from gfid_moo.search.settings import SearchSettings
 
     start = time.perf_counter()
     definition = replace(ProblemDefinition.from_toml(ROOT / "problems" / CASES[name][1]), label=name)
     with threadpool_limits(1):
-        built = definition.build()
+        built = build_problem(definition)
         problem = built.problem
         result = identify(built, SearchSettings(n_evals=evals), callback=Heartbeat(name, evals))
         constants = problem.constant_model()

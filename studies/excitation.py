@@ -134,6 +134,7 @@ def fls_rows(name: str, setting: str, robot, planned, test) -> list[dict]:
 
     from gfid_moo.data.simulation import simulate_pid
     from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.problems.greybox_fuzzy import joint_errors
     from gfid_moo.search.identify import Heartbeat, identify
     from gfid_moo.search.settings import SearchSettings
@@ -144,7 +145,7 @@ def fls_rows(name: str, setting: str, robot, planned, test) -> list[dict]:
     for kind, duration in FLS_PATHS:
         path = planned.repeated(duration) if kind == "planned" else None
         data = simulate_pid(robot, n_samples=int(round(duration / DT_S)), seed=0, path=path)
-        built = definition.build(data)
+        built = build_problem(definition, data)
         model = identify(built, SearchSettings(n_evals=FLS_EVALS), callback=Heartbeat(
             f"{name}, {setting}, {kind} {duration:g} s", FLS_EVALS)).model
         errors = joint_errors(model.predict(test), test)

@@ -73,6 +73,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
     from gfid_moo.search.identify import Heartbeat, identify, member_errors
     from gfid_moo.search.settings import SearchSettings
     from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
     from gfid_moo.robots import load_robot
 
@@ -80,7 +81,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
     definition = ProblemDefinition.from_toml(ROOT / "problems" / case["problem"])
     definition = replace(definition, robot=case["robot"], seed=case["seed"], label=name)
     with threadpool_limits(1):
-        built = definition.build()
+        built = build_problem(definition)
         problem, test = built.problem, built.test
         result = identify(built, SearchSettings(n_evals=evals), callback=Heartbeat(name, evals))
         constants = member_errors([problem.constant_model()], {"test": test}).iloc[0].tolist()
@@ -92,7 +93,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
         "floor_test_percent": relative_rms_percent(floor, test.tau).tolist(),
         "validation_percent": result.chosen_errors().get("validation"),
         "samples": {"data": built.data.n_samples, "reduced": 0 if built.reduction is None else
-                    len(built.reduction.selected_), "fit": built.fit.n_samples, "final": built.final.n_samples,
+                    len(built.reduction.selected_), "fit": built.fit_set.n_samples, "final": built.final.n_samples,
                     "test": test.n_samples},
         "max_columns": problem.max_columns, "seconds": round(time.perf_counter() - start, 1),
         "peak_memory_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),

@@ -51,13 +51,14 @@ def run(evals: int) -> dict:
     from gfid_moo.identification.backbone import urdf_torque
     from gfid_moo.identification.least_squares import fit_constants
     from gfid_moo.problems.greybox_fuzzy import joint_errors
+    from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.search.identify import Heartbeat, identify
     from gfid_moo.search.settings import SearchSettings
 
     start = time.perf_counter()
     problem_definition = definition()
     data, _ = problem_definition.read_data([DATA / f"{name}.csv.gz" for name in TRAINING])
-    built = problem_definition.build(data)
+    built = build_problem(problem_definition, data)
     seconds = {"preparation and consistent backbone": time.perf_counter() - start}
     tests = {name: problem_definition.read_test(DATA / f"{name}.csv.gz", data.n_joints).with_measured(
         built.data.measured) for name in TESTS}

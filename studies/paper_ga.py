@@ -36,7 +36,7 @@ Q2 = 1  # input index of q2
 def run_one(mode: str, seed: int, n_evals: int) -> dict:
     from threadpoolctl import threadpool_limits
 
-    from gfid_moo.problems.definition import load_problem
+    from gfid_moo.problems.pipeline import load_problem
     from gfid_moo.search.identify import identify
     from gfid_moo.search.settings import SearchSettings
 

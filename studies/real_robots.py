@@ -84,6 +84,7 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
     from gfid_moo.greybox.structure import load_structure
     from gfid_moo.identification.least_squares import fit_constants, fit_constants_weighted
     from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.errors import SearchError
     from gfid_moo.search.identify import Heartbeat, identify
     from gfid_moo.search.settings import SearchSettings
@@ -110,13 +111,13 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
                                           ("backbone + FLS terms (real_arm.toml)", definition)):
             tick = time.perf_counter()
             try:
-                built = problem_definition.build(data, test)
+                built = build_problem(problem_definition, data, test)
             except ValueError as err:  # a short log's cond already exceeds S_n: no section-4 set
                 if "no selection can reach" not in str(err):
                     raise
                 print(f"{case}, {label}: {err}; the evenly spaced fit set instead", file=sys.stderr)
                 notes = {"section-4 reduction": str(err)}
-                built = replace(problem_definition, reduce=False).build(data, test)
+                built = build_problem(replace(problem_definition, reduce=False), data, test)
             constants_label = "paper structure: constants" if label.startswith("paper") else \
                 "classical: viscous, Coulomb, offset"
             models[constants_label] = percent(fit_constants(built.problem.layout.structure, built.labelled)

@@ -41,22 +41,24 @@ def _population(problem, n: int, seed: int) -> np.ndarray:
 def simulated_scara(folder: Path) -> dict:
     """PID data, its constant model and the reduction, then the objectives of a drawn population."""
     from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.problems.pipeline import build_problem
 
     definition = replace(ProblemDefinition.from_toml(ROOT / "problems" / "scara.toml"), samples=3000,
                          test_samples=500)
     data, test = definition.load_data()
-    built = definition.build(data, test)
+    built = build_problem(definition, data, test)
     problem = built.problem
     F = problem.evaluate(_population(problem, 6, 0), return_as_dictionary=True)["F"]
     return {"pid_data": _column_moments(np.hstack([data.q, data.dq, data.ddq, data.tau])),
             "test_torque": _column_moments(test.tau),
-            "fit_rows": [float(problem.training.n_samples)],
+            "fit_rows": [float(problem.fit_set.n_samples)],
             "objectives": F.ravel().tolist()}
 
 
 def paper_structure(folder: Path) -> dict:
     """The paper's evolved consequents and the paper's GA on the tiny problem."""
     from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.search.identify import identify
     from gfid_moo.search.settings import SearchSettings
 
@@ -65,10 +67,10 @@ def paper_structure(folder: Path) -> dict:
 
     path = tiny_problem(folder)
     path.write_text(path.read_text().replace('consequents = "lsq"', 'consequents = "evolve"'))
-    evolved = ProblemDefinition.from_toml(path).build().problem
+    evolved = build_problem(ProblemDefinition.from_toml(path)).problem
     F = evolved.evaluate(_population(evolved, 6, 1), return_as_dictionary=True)["F"]
     path.write_text(path.read_text().replace('consequents = "evolve"', 'consequents = "lsq"'))
-    built = ProblemDefinition.from_toml(path).build()
+    built = build_problem(ProblemDefinition.from_toml(path))
     result = identify(built, SearchSettings("mpga", 2, 200, 20))
     return {"evolved_objectives": F.ravel().tolist(), "mpga_front": np.sort(result.F, axis=0).ravel().tolist(),
             "mpga_chosen_test_error": list(result.chosen_errors()["test"])}

@@ -1,4 +1,4 @@
-"""Bad input, bad paths and signals at the edges of the command line (issue 10)."""
+"""Bad input, bad paths and signals at the edges of the command line."""
 import json
 import os
 import stat

@@ -1,4 +1,4 @@
-"""Fuzz test of the command line (issue 10): malformed data, problem and model files give status 2 and
+"""Fuzz test of the command line: malformed data, problem and model files give status 2 and
 one line on stderr naming the file, never a traceback."""
 import json
 import math

@@ -1,4 +1,4 @@
-"""Planning the experiment (issue 21): rest-to-rest Fourier trajectories within the URDF's limits, free of
+"""Planning the experiment: rest-to-rest Fourier trajectories within the URDF's limits, free of
 collisions, as a pymoo problem; `gfid-moo excite`; `simulate --path`."""
 import json
 from pathlib import Path

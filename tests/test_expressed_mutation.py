@@ -1,4 +1,4 @@
-"""Issue 12: bit flips where they change the model (ExpressedBitflipMutation)."""
+"""Bit flips where they change the model (ExpressedBitflipMutation)."""
 import numpy as np
 import pytest
 

@@ -91,7 +91,7 @@ def test_joint_weighted_least_squares_equals_the_explicitly_weighted_solve(mode,
     problem = GreyBoxFuzzyProblem(layout, data, constants, joint_weights=mode, **settings)
     x = rng.uniform(problem.xl, problem.xu, (1, problem.n_var))
     model = problem.model(x)
-    columns = problem.fit.columns(layout, problem.decode(x).fls, problem.decode(x).fls_on, problem.workspace).a[0]
+    columns = problem.consequent_solver.columns(layout, problem.decode(x).fls, problem.decode(x).fls_on, problem.workspace).a[0]
     tau_constants = multipliers(layout.structure, data.q, data.dq, data.ddq) @ constants
     row_weight = np.tile(weight(data.tau, tau_constants), data.n_samples)
     coef = np.linalg.lstsq(columns * row_weight[:, None], data.tau.reshape(-1) * row_weight, rcond=None)[0]

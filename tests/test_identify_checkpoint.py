@@ -1,4 +1,4 @@
-"""`identify --out DIR` checkpoints as it goes and resumes (issue 10, item 17)."""
+"""`identify --out DIR` checkpoints as it goes and resumes."""
 import json
 
 import pytest

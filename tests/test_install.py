@@ -1,4 +1,4 @@
-"""A normal (non-editable) install of a wheel finds everything a user names by name (issue 10, item 12).
+"""A normal (non-editable) install of a wheel finds everything a user names by name.
 
 Slow (builds a wheel, creates a virtual environment): runs only with GFID_SLOW_TESTS=1.
 """

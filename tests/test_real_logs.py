@@ -1,4 +1,4 @@
-"""Issue 9, real logs as they come: stale rows, jitter, gaps, zero-phase low-pass, decimation, several
+"""Real logs as they come: stale rows, jitter, gaps, zero-phase low-pass, decimation, several
 files, a test window; and the simulated logs (jitter, stale rows, nonlinear friction) that test them."""
 import dataclasses
 import json
@@ -15,6 +15,7 @@ from gfid_moo.data.joint_data import DataError, JointData, RawLog
 from gfid_moo.data.preparation import LogOptions, Segment, butterworth, lowpass, stale_rows
 from gfid_moo.data.simulation import NoiseModel, random_test_path, simulate_log, simulate_pid
 from gfid_moo.problems.definition import ProblemDefinition, ProblemFileError
+from gfid_moo.problems.pipeline import build_problem
 from gfid_moo.robots import RobotError, load_robot
 
 from conftest import tiny_problem
@@ -312,7 +313,7 @@ def test_preparation_settings_are_refused_only_when_the_robot_is_simulated(tmp_p
     path.write_text('[data]\nrobot = "scara"\nlowpass_hz = 10\n')
     definition = ProblemDefinition.from_toml(path)  # a file for logs given to identify may set them
     with pytest.raises(ProblemFileError, match="p.toml: data.lowpass_hz prepares data files"):
-        definition.build()
+        build_problem(definition)
 
 
 def test_lsq_reads_raw_logs_with_the_preparation_options_and_says_what_it_did(tmp_path, capsys, scara):

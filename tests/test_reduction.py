@@ -286,7 +286,7 @@ def test_d_optimal_returns_distinct_indices_and_beats_random_log_det():
 
 @pytest.mark.parametrize("n_threads", [1, 2])
 def test_the_fast_method_picks_what_the_exact_scan_picks_with_a_0_1_velocity_column(n_threads):
-    """Issue 10, item 5: every candidate stays rank-deficient, so nothing may be pruned by an infinite bound."""
+    """Every candidate stays rank-deficient, so nothing may be pruned by an infinite bound."""
     from gfid_moo.data.joint_data import JointData
     from gfid_moo.data.simulation import simulate_pid
     from gfid_moo.greybox.regressor import regressor_blocks

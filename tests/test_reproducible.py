@@ -2,6 +2,7 @@
 import numpy as np
 
 from gfid_moo.problems.definition import ProblemDefinition
+from gfid_moo.problems.pipeline import build_problem
 from gfid_moo.search.identify import identify
 from gfid_moo.search.settings import SearchSettings
 
@@ -15,7 +16,7 @@ REL_TOL = 1e-6
 
 
 def chosen(folder):
-    built = ProblemDefinition.from_toml(tiny_problem(folder)).build()
+    built = build_problem(ProblemDefinition.from_toml(tiny_problem(folder)))
     result = identify(built, SearchSettings("nsga2", 3, 600, 20))
     return result.model.predict(built.test), np.sort(result.F[:, 0]), result.chosen_errors()["test"]
 

@@ -9,6 +9,7 @@ from gfid_moo.greybox.model_file import constant_model, load_model, save_model
 from gfid_moo.greybox.structure import GreyBoxStructure, StructureError, load_structure
 from gfid_moo.identification.least_squares import fit_constants, relative_rms_error
 from gfid_moo.problems.definition import ProblemDefinition, ProblemFileError
+from gfid_moo.problems.pipeline import build_problem
 from gfid_moo.robots import load_robot
 
 
@@ -69,7 +70,7 @@ def test_problem_file_on_a_data_file_names_the_missing_robot(tmp_path):
     path = tmp_path / "arm.toml"
     path.write_text('[data]\nfile = "train.csv"\n[structure]\nname = "rigid_body"\n[reduction]\nenabled = false\n')
     with pytest.raises(ProblemFileError, match=r"arm.toml: \[structure\].*needs the robot"):
-        ProblemDefinition.from_toml(path).build()
+        build_problem(ProblemDefinition.from_toml(path))
 
 
 def test_backbone_model_file_round_trip(tmp_path):
@@ -97,7 +98,7 @@ def test_inertia_residuals_are_zero_in_the_constant_model():
 
 
 def test_an_fls_only_unknown_without_its_fls_fits_no_column(tmp_path):
-    from gfid_moo.problems.definition import load_problem
+    from gfid_moo.problems.pipeline import load_problem
 
     robot = load_robot("vertical_arm")
     write_joint_data(random_test_path(robot, n_samples=1500, seed=0), tmp_path / "train.csv")
@@ -107,7 +108,7 @@ def test_an_fls_only_unknown_without_its_fls_fits_no_column(tmp_path):
     built = load_problem(path)
     problem = built.problem
     off = problem.decode(problem.xl[None])
-    fitted = problem.fit.fit(problem.layout, off.fls, np.zeros_like(off.fls_on), problem.workspace)
+    fitted = problem.consequent_solver.fit(problem.layout, off.fls, np.zeros_like(off.fls_on), problem.workspace)
     structure = built.constants.structure
     base = [u for u in structure.constant_indices if structure.unknowns[u].kind == "rigid_body"]
     # the consistent backbone holds the base parameters: the search fits only the other constants

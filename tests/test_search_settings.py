@@ -9,6 +9,7 @@ from pymoo.algorithms.moo.nsga2 import NSGA2
 from gfid_moo.cli import build_parser
 from gfid_moo.errors import UsageError
 from gfid_moo.problems.definition import ProblemDefinition
+from gfid_moo.problems.pipeline import build_problem
 from gfid_moo.search.identify import identify
 from gfid_moo.search.settings import SearchSettings
 from gfid_moo.study.definition import StudyDefinition, StudyFileError
@@ -58,7 +59,7 @@ def test_a_study_and_identify_share_the_default_tolerance():
 
 
 def test_identify_takes_a_built_problem_and_a_pymoo_algorithm(tmp_path):
-    built = ProblemDefinition.from_toml(tiny_problem(tmp_path)).build()
+    built = build_problem(ProblemDefinition.from_toml(tiny_problem(tmp_path)))
     settings = SearchSettings(n_evals=100, pop_size=10)
     by_parts = identify(built.problem, settings, **built.parts())
     by_built = identify(built, settings)

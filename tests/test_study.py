@@ -260,7 +260,7 @@ def test_the_mf_figure_draws_any_model(tmp_path, make):
     assert membership_functions(analysis, tmp_path / "mfs.png").stat().st_size > 0
 
 
-# ---- run files with valid keys but bad contents (issue 10, item 11) ------------------------------
+# ---- run files with valid keys but bad contents ------------------------------
 BAD_CONTENTS = {
     "a string in history": ("history", [[100, [["a", "b"]]]], "history[0] front"),
     "history not pairs": ("history", [1, 2], "history[0]"),

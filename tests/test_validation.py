@@ -1,4 +1,4 @@
-"""Issue 8: honest error estimates, a fit set sized for the model, bounded memory."""
+"""Honest error estimates, a fit set sized for the model, bounded memory."""
 import json
 import tracemalloc
 
@@ -14,6 +14,7 @@ from gfid_moo.search.identify import SimplestWithinTolerance, identify
 from gfid_moo.search.settings import SearchSettings
 from gfid_moo.problems import greybox_fuzzy
 from gfid_moo.problems.definition import ProblemDefinition, ProblemFileError
+from gfid_moo.problems.pipeline import build_problem
 
 from test_greybox_fuzzy import generating_model, make_layout, uniform_data
 
@@ -140,7 +141,7 @@ def test_too_large_a_model_for_the_data_is_refused_before_any_work(tmp_path):
     definition = ProblemDefinition.from_toml(path)
     data = uniform_data(30)  # 120 equations: 12 columns at 10 per column, fewer than the 12 + 22 unknowns
     with pytest.raises(ProblemFileError, match="allows 12 columns"):
-        definition.build(data, None)
+        build_problem(definition, data, None)
 
 
 def test_the_choice_refuses_a_bad_tolerance_and_skips_non_finite_errors():

@@ -5,10 +5,12 @@ import pytest
 from gfid_moo.data.files import write_joint_data
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.fuzzy import TSKLayout, TSKPopulation
-from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel, LeastSquaresFit, Workspace
+from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel, Workspace
+from gfid_moo.identification.consequents import LeastSquaresFit
 from gfid_moo.greybox.model_file import load_model, save_model
 from gfid_moo.greybox.structure import GreyBoxStructure
 from gfid_moo.problems.definition import ProblemDefinition, ProblemFileError
+from gfid_moo.problems.pipeline import build_problem
 
 
 def friction_data(k=2000, seed=0):
@@ -98,19 +100,19 @@ def two_joint_problem(tmp_path, inputs: str, candidates: str = '"all"'):
 
 def test_own_inputs_give_each_offset_its_joints_position_and_velocity(tmp_path):
     definition = two_joint_problem(tmp_path, '"own"', '["D1", "D2"]')
-    layout = definition.build().problem.layout
+    layout = build_problem(definition).problem.layout
     assert layout.candidate_inputs == ((0, 2), (1, 3))
     assert [layout.input_names(c) for c in range(2)] == [["q1", "dq1"], ["q2", "dq2"]]
 
 
 def test_own_inputs_refuse_candidates_that_are_not_offsets(tmp_path):
     with pytest.raises(ProblemFileError, match="not offsets"):
-        two_joint_problem(tmp_path, '"own"').build()
+        build_problem(two_joint_problem(tmp_path, '"own"'))
 
 
 def test_named_velocity_inputs_refuse_inertia_candidates(tmp_path):
     with pytest.raises(ProblemFileError, match="only offsets"):
-        two_joint_problem(tmp_path, '["q1", "dq1"]').build()
+        build_problem(two_joint_problem(tmp_path, '["q1", "dq1"]'))
 
 
 def test_velocity_scale_is_odd_monotone_and_fine_near_zero_speed():

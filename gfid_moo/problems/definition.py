@@ -1,6 +1,7 @@
 """Problem definitions (TOML files in problems/): data, split, structure, reduction, fit set, FLS limits,
 encoding, mode. Every setting is one field of `ProblemDefinition`: its TOML key, type, allowed values and
-default are written there once, and the reader, the checks and `build` take them from it."""
+default are written there once, and the reader, the checks and the pipeline (gfid_moo.problems.pipeline) take them
+from it."""
 from __future__ import annotations
 
 import inspect
@@ -12,22 +13,11 @@ import numpy as np
 
 from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.data.preparation import RESAMPLE_METHODS, LogOptions
-from gfid_moo.data.split import contiguous_split, evenly_spaced
-from gfid_moo.fuzzy import TSKLayout
 from gfid_moo.fuzzy.layout import MAX_MFS
-from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout
-from gfid_moo.greybox.regressor import regressor_blocks
-from gfid_moo.greybox.structure import (
-    DEFAULT_STRUCTURE, FRICTION_TERMS, RESIDUALS, GreyBoxStructure, StructureError, load_structure,
-)
-from gfid_moo.greybox.rigid_body import backbone_robot
-from gfid_moo.identification.backbone import (
-    DEFAULT_FOLDS, DEFAULT_GUARD, DEFAULT_TORQUE_FLOOR, BackboneFit, Folds, blocked_folds, fit_backbone, mark_unmeasured,
-)
-from gfid_moo.identification.least_squares import ConstantModel, fit_constants
-from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL, ReductionResult, reduce_training_set
-from gfid_moo.identification.robust import ROBUST_LOSSES, with_robust_weights
-from gfid_moo.problems.member_fit import MemberFit
+from gfid_moo.greybox.structure import DEFAULT_STRUCTURE, FRICTION_TERMS, RESIDUALS
+from gfid_moo.identification.backbone import DEFAULT_FOLDS, DEFAULT_GUARD, DEFAULT_TORQUE_FLOOR
+from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL
+from gfid_moo.identification.robust import ROBUST_LOSSES
 from gfid_moo.problems.greybox_fuzzy import (
     CONSEQUENT_MODES, ENCODINGS, ERROR_ESTIMATES, ERROR_MEASURES, JOINT_WEIGHTS, MUTATIONS, GreyBoxFuzzyProblem,
 )
@@ -282,100 +272,6 @@ class ProblemDefinition:
         test = random_test_path(robot, n_samples=self.test_samples, seed=self.seed + 1)
         return data, test
 
-    def build(self, data: JointData | None = None, test: JointData | None = None) -> "BuiltProblem":
-        """Split, reduce, size the fit set, fit the constants and make the problem. Data given here
-        replace the file's."""
-        if data is None:
-            data, default_test = self.load_data()
-            test = test if test is not None else default_test
-        structure = self._structure(data.n_joints)
-        split = self._split(data)
-        if self.fit_set != "reduced":  # the fit set's size is known before the reduction
-            self._column_limit(structure, min(len(split.training), self._wanted(structure)), data.n_joints)
-        data = mark_unmeasured(structure, data, self.torque_floor)
-        if self.robust != "off":
-            data = with_robust_weights(structure, data, self.robust)
-        test = None if test is None else test.with_measured(data.measured)
-        training, validation = data.subset(split.training), data.subset(split.validation)
-        training_blocks = regressor_blocks(structure, training)
-        reduction = None
-        reduced = np.arange(0)
-        if self.reduce:
-            constant = structure.constant_indices
-            blocks = training_blocks[:, :, constant] * training.measured[None, :, None]
-            reduction = reduce_training_set(blocks, sn=self.sn, tol=self.tol,
-                                            column_names=[structure.names[u] for u in constant])
-            reduced = np.sort(reduction.selected_)
-        fit = training.subset(self._fit_rows(structure, training.n_samples, reduced))
-        refit = fit if self.fit_set == "reduced" else training
-        labelled = data.subset(np.union1d(split.training, split.validation))
-        final = fit if self.fit_set == "reduced" else labelled
-        consistent = structure.rigid_body is not None and self.backbone == "consistent"
-        folds = backbone = None
-        if consistent or (self.validation_method == "cv" and self.consequents == "lsq"):
-            folds = self._folds(labelled)
-        if consistent:
-            backbone = fit_backbone(structure, labelled, joint_weights=self.joint_weights, folds=folds)
-            constants = backbone.constant_model()
-        else:
-            weights = None if data.measured.all() else data.measured.astype(float)
-            constants = fit_constants(structure, refit, blocks=training_blocks if refit is training else None,
-                                      joint_weights=weights)
-        layout = self._layout(structure, data, training, constants, training_blocks)
-        max_columns = self._column_limit(structure, fit.n_samples, fit.n_joints)
-        fixed = [u for u, unknown in enumerate(structure.unknowns) if unknown.kind == "rigid_body"] if consistent \
-            else None
-        problem = GreyBoxFuzzyProblem(
-            layout, fit, constants.x_, consequents=self.consequents, encoding=self.encoding,
-            n_bits=self.bits, mutation=self.mutation, fls_switch=self.fls_switch, error_measure=self.error,
-            max_columns=max_columns, ridge=self.ridge, error_estimate=self.error_estimate,
-            joint_weights=self.joint_weights, label=self.label, fixed=fixed,
-        )
-        members = None
-        if self.consequents == "lsq" and (self.validation_method == "cv" or consistent):
-            members = MemberFit(problem, labelled, folds, backbone, cross_validate=self.validation_method == "cv")
-        return BuiltProblem(self, problem, data, training, validation, labelled, refit, final, test, constants,
-                            reduction, folds, backbone, members)
-
-    def _folds(self, labelled: JointData) -> Folds:
-        try:
-            return blocked_folds(labelled, self.validation_folds, self.validation_guard)
-        except DataError as err:
-            raise DataError(f"{err} (settings validation.folds, validation.guard of {self.source})") from err
-
-    def _split(self, data: JointData):
-        try:
-            return contiguous_split(data.n_samples, self.validation_fraction, self.validation_segments,
-                                    self.validation_guard)
-        except DataError as err:
-            raise DataError(f"{data.source}: {err} (settings validation.* of {self.source})") from err
-
-    def _wanted(self, structure: GreyBoxStructure) -> int:
-        """Fit-set samples for the largest model allowed (or every training sample)."""
-        if self.fit_set == "all":
-            return np.iinfo(np.int64).max
-        return math.ceil(self.equations_per_column * self.max_columns / structure.n_joints)
-
-    def _fit_rows(self, structure: GreyBoxStructure, n_training: int, reduced: np.ndarray) -> np.ndarray:
-        """Rows of the training part the GA fits on (eq. 9 per individual)."""
-        if self.fit_set == "reduced":
-            return reduced
-        if self.fit_set == "all":
-            return np.arange(n_training)
-        spread = evenly_spaced(np.arange(n_training), max(self._wanted(structure) - len(reduced), 0))
-        return np.union1d(reduced, spread)
-
-    def _column_limit(self, structure: GreyBoxStructure, n_fit: int, n_joints: int) -> int:
-        """Columns a model may fit on n_fit samples; refuses a structure that does not fit at all."""
-        limit = min(self.max_columns, int(n_fit * n_joints / self.equations_per_column))
-        if len(structure.constant_indices) > limit:
-            raise ProblemFileError(
-                f"{self.source}: the fit set of {n_fit} samples x {n_joints} joints allows {limit} columns at "
-                f"training.equations_per_column = {self.equations_per_column:g}, fewer than the "
-                f"{len(structure.constant_indices)} constants of {structure.label!r}: give more data, a larger "
-                "training.max_columns or a smaller structure")
-        return limit
-
     @property
     def structure_path(self) -> str:
         """structure.name; a relative .toml file is taken relative to the problem file."""
@@ -383,111 +279,6 @@ class ProblemDefinition:
         if name.endswith(".toml") and not Path(name).is_absolute() and self.source != "<defaults>":
             name = str(Path(self.source).parent / name)
         return name
-
-    def _structure(self, n_joints: int) -> GreyBoxStructure:
-        try:
-            return load_structure(self.structure_path, n_joints, self.structure_robot, self.friction, self.residuals)
-        except StructureError as err:
-            raise ProblemFileError(f"{self.source}: [structure]: {err}") from err
-
-    def _names(self, value, allowed: list[str], key: str) -> list[str]:
-        if value == "all":
-            return allowed
-        unknown = [v for v in value if v not in allowed]
-        if unknown or isinstance(value, str):
-            raise ProblemFileError(f"{self.source}: {key} names {unknown or value!r}, allowed: {allowed} or 'all'")
-        return list(value)
-
-    def _layout(self, structure: GreyBoxStructure, data: JointData, training: JointData, constants: ConstantModel,
-                blocks: np.ndarray) -> FuzzyGreyBoxLayout:
-        """Candidates, inputs normalised over the whole record's q range, output scales from the training part."""
-        allowed = structure.fls_candidates
-        candidates = tuple(structure.index(n) for n in self._names(self.candidates, allowed, "fuzzy.candidates"))
-        if not candidates:
-            raise ProblemFileError(f"{self.source}: fuzzy.candidates is empty")
-        p = data.n_joints
-        candidate_inputs = None
-        if self.inputs == "own":
-            not_offsets = [structure.names[u] for u in candidates if structure.unknowns[u].kind != "gravity"]
-            if not_offsets:
-                raise ProblemFileError(f"{self.source}: fuzzy.inputs = 'own' gives each offset D_i the inputs q_i, "
-                                       f"dq_i; fuzzy.candidates {not_offsets} are not offsets")
-            inputs = (0, p)
-            candidate_inputs = tuple((structure.unknowns[u].joints[0], p + structure.unknowns[u].joints[0])
-                                     for u in candidates)
-        else:
-            joint_names = [f"q{j + 1}" for j in range(p)]
-            signal_names = joint_names + [f"dq{j + 1}" for j in range(p)]
-            chosen = joint_names if self.inputs == "all" else self._names(self.inputs, signal_names, "fuzzy.inputs")
-            inputs = tuple(signal_names.index(n) for n in chosen)
-            if any(j >= p for j in inputs):
-                candidate_inputs = (inputs,) * len(candidates)
-        mfs = self.mfs_per_input
-        mfs = tuple(mfs) if isinstance(mfs, tuple) else (mfs,) * len(inputs)
-        if len(mfs) != len(inputs):
-            raise ProblemFileError(f"{self.source}: fuzzy.mfs_per_input needs {len(inputs)} values, got {list(mfs)}")
-        span = data.q.max(axis=0) - data.q.min(axis=0)
-        span = np.where(span > 0, span, 1.0)
-        q_lower, q_upper = data.q.min(axis=0) - 0.01 * span, data.q.max(axis=0) + 0.01 * span
-        dq_span = np.where(np.ptp(data.dq, axis=0) > 0, np.ptp(data.dq, axis=0), 1.0)
-        dq_lower, dq_upper = data.dq.min(axis=0) - 0.01 * dq_span, data.dq.max(axis=0) + 0.01 * dq_span
-        tsk = TSKLayout(mfs, -np.ones(len(inputs)), np.ones(len(inputs)), spread_min_frac=self.spread[0],
-                        spread_max_frac=self.spread[1])
-        try:
-            return FuzzyGreyBoxLayout(structure, candidates, tuple(j % p for j in inputs), q_lower, q_upper, tsk,
-                                      self._output_scale(structure, training, constants, candidates, blocks),
-                                      candidate_inputs, dq_lower, dq_upper)
-        except ValueError as err:
-            raise ProblemFileError(f"{self.source}: fuzzy.inputs: {err}") from err
-
-    def _output_scale(self, structure, data, constants, candidates, blocks) -> np.ndarray:
-        """Evolved consequents span consequent_range x max(|constant|, the value that explains its joint's RMS torque)."""
-        scale = []
-        for u in candidates:
-            row = structure.unknowns[u].equation
-            torque_share = np.sqrt(np.mean(data.tau[:, row] ** 2) / max(np.mean(blocks[:, row, u] ** 2), 1e-300))
-            scale.append(self.consequent_range * max(abs(constants.x_[u]), torque_share))
-        return np.array(scale)
-
-
-@dataclass(frozen=True, eq=False)
-class BuiltProblem:
-    """A problem and the data parts it was built from (none shares a sample with another)."""
-
-    definition: ProblemDefinition
-    problem: GreyBoxFuzzyProblem
-    data: JointData  # the whole record
-    training: JointData  # the training part
-    validation: JointData  # the validation part (0 samples when validation.fraction = 0)
-    labelled: JointData  # training and validation parts together (the guards left out)
-    refit: JointData  # what the front's consequents are fitted on: the training part, or the reduced set
-    final: JointData  # what the returned model is fitted on: training and validation parts, or the reduced set
-    test: JointData | None
-    constants: ConstantModel
-    reduction: ReductionResult | None
-    folds: Folds | None = None  # of `labelled`, for cross-validation
-    backbone: BackboneFit | None = None  # the physically consistent backbone the search starts from
-    members: MemberFit | None = None  # cross-validates and fits the front's members
-
-    @property
-    def fit(self) -> JointData:
-        """The fit set the GA evaluates on."""
-        return self.problem.training
-
-    @property
-    def joint_range(self) -> tuple[np.ndarray, np.ndarray]:
-        """(q_lower, q_upper) where models are checked: the backbone robot's ranges, else the data's."""
-        rigid_body = self.problem.layout.structure.rigid_body
-        if rigid_body is not None:
-            robot = backbone_robot(rigid_body.robot)
-            return robot.q_lower, robot.q_upper
-        return self.labelled.q.min(axis=0), self.labelled.q.max(axis=0)
-
-    def parts(self) -> dict:
-        """The keyword arguments of gfid_moo.search.identify for this problem's data parts."""
-        return dict(refit=self.refit, validation=self.validation, test=self.test, final=self.final,
-                    members=self.members, joint_range=self.joint_range)
-
 
 def _flatten(spec: dict, tables: set[str], source: str):
     for key, value in spec.items():
@@ -505,8 +296,3 @@ def _flatten(spec: dict, tables: set[str], source: str):
 def _relative(value: str, path: Path) -> str:
     candidate = Path(value)
     return str(candidate if candidate.is_absolute() else (path.parent / candidate))
-
-
-def load_problem(path, data: JointData | None = None, test: JointData | None = None) -> BuiltProblem:
-    """Read a problem file and build its problem (on `data` when given)."""
-    return ProblemDefinition.from_toml(path).build(data, test)

@@ -14,8 +14,9 @@ from gfid_moo.data.joint_data import JointData
 from gfid_moo.fuzzy import TSKPopulation, decode, decode_premise
 from gfid_moo.identification.least_squares import joint_weights, relative_rms_error
 from gfid_moo.greybox.fuzzy_model import (
-    FuzzyGreyBoxLayout, FuzzyGreyBoxModel, LeastSquaresFit, Workspace, floats_per_individual, predict_population,
+    FuzzyGreyBoxLayout, FuzzyGreyBoxModel, Workspace, floats_per_individual, predict_population,
 )
+from gfid_moo.identification.consequents import LeastSquaresFit
 from gfid_moo.errors import UsageError
 
 CONSEQUENT_MODES = ("lsq", "evolve")
@@ -86,7 +87,7 @@ class GreyBoxFuzzyProblem(Problem):
     up to 2, the cores; the results do not depend on it).
     """
 
-    def __init__(self, layout: FuzzyGreyBoxLayout, training: JointData, constants, *,
+    def __init__(self, layout: FuzzyGreyBoxLayout, fit_set: JointData, constants, *,
                  consequents: str = "lsq", encoding: str = "real", n_bits: int = 12, mutation: str = "expressed",
                  fls_switch: bool = True, error_measure: str = "relative_rms",
                  max_columns: int | None = None, ridge: float = 1e-6, error_estimate: str = "loo",
@@ -105,21 +106,21 @@ class GreyBoxFuzzyProblem(Problem):
         constants = np.asarray(constants, dtype=float)
         if constants.shape != (layout.structure.n_unknowns,):
             raise UsageError(f"constants must have shape ({layout.structure.n_unknowns},), got {constants.shape}")
-        self.layout, self.training, self.constants = layout, training, constants
+        self.layout, self.fit_set, self.constants = layout, fit_set, constants
         self.consequents, self.encoding, self.fls_switch, self.n_bits = consequents, encoding, fls_switch, n_bits
         self.mutation = mutation
         self.error_measure, self.error_estimate, self.label = error_measure, error_estimate, label
-        self.workspace = Workspace.of(layout, training)
-        self.measured = training.measured
+        self.workspace = Workspace.of(layout, fit_set)
+        self.measured = fit_set.measured
         self.joint_weights = joint_weights
         self.fixed = None if fixed is None else np.asarray(fixed, dtype=int)
         held = None if self.fixed is None else (self.fixed, constants[self.fixed])
-        self.fit = LeastSquaresFit(ridge, self._joint_weights(joint_weights), held)
-        self.max_columns = max_columns or training.n_samples * training.n_joints
+        self.consequent_solver = LeastSquaresFit(ridge, self._joint_weights(joint_weights), held)
+        self.max_columns = max_columns or fit_set.n_samples * fit_set.n_joints
         self.n_threads = min(2, os.cpu_count() or 1) if n_threads is None else int(n_threads)
         if self.n_threads < 1:
             raise UsageError(f"n_threads must be >= 1, got {n_threads}")
-        per_individual = floats_per_individual(layout, training.n_samples, self.max_columns)
+        per_individual = floats_per_individual(layout, fit_set.n_samples, self.max_columns)
         self.chunk_size = max(1, MEMORY_BUDGET_FLOATS // per_individual)
         self.chunk_samples = None  # one individual on all fit samples fits the budget
         if per_individual > MEMORY_BUDGET_FLOATS:
@@ -189,7 +190,8 @@ class GreyBoxFuzzyProblem(Problem):
                                      decoded.fls, decoded.fls_on, ws)
             used = decoded.fls_on & ~decoded.fls.is_constant.reshape(decoded.fls_on.shape)
             return Torques(tau, used)
-        fitted = self.fit.fit(self.layout, decoded.fls, decoded.fls_on, ws, self.max_columns, self.chunk_samples)
+        fitted = self.consequent_solver.fit(self.layout, decoded.fls, decoded.fls_on, ws, self.max_columns,
+                                            self.chunk_samples)
         tau = fitted.tau_loo if self.error_estimate == "loo" else fitted.tau
         return Torques(tau, fitted.used, fitted.n_columns, fitted.constants, fitted.consequents)
 
@@ -235,7 +237,7 @@ class GreyBoxFuzzyProblem(Problem):
         solved on `data` (streamed normal equations, any length) or, without it, on the fit set."""
         decoded = self.decode(np.atleast_2d(x)[:1])
         if self.consequents == "lsq" and data is not None:
-            fitted = self.fit.fit_streamed(self.layout, decoded.fls, decoded.fls_on, data)
+            fitted = self.consequent_solver.fit_streamed(self.layout, decoded.fls, decoded.fls_on, data)
             fls = decoded.fls.with_consequents(fitted.consequents)
             return FuzzyGreyBoxModel(self.layout, fitted.constants[0], fls, fitted.used[0])
         predicted = self.torques(decoded, self.workspace)

@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from gfid_moo.data.joint_data import JointData
-from gfid_moo.greybox.fuzzy_model import DesignMatrices, FuzzyGreyBoxModel, LeastSquaresFit, Workspace
+from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel, Workspace
+from gfid_moo.identification.consequents import DesignMatrices, LeastSquaresFit
 from gfid_moo.identification.backbone import (
     CHUNK_SAMPLES, BackboneFit, Folds, structure_constants,
 )
@@ -42,13 +43,14 @@ class MemberFit:
             raise UsageError("members are refitted in lsq mode only (evolved consequents are the genes)")
         self.problem, self.data, self.folds, self.backbone = problem, data, folds, backbone
         self.chooses = cross_validate  # the model is chosen on the held-out error (else on the validation part)
-        weights = problem.fit.joint_weights
+        weights = problem.consequent_solver.joint_weights
         self.weights = (backbone.weights_ if backbone is not None
                         else problem.measured.astype(float) if weights is None else weights)
         self.measured = problem.measured
         self.n_physical = 0 if backbone is None else backbone.prior.n_physical
         fixed = None if backbone is None else problem.fixed
-        self._columns = LeastSquaresFit(problem.fit.ridge, None, None if fixed is None else (fixed, np.zeros(len(fixed))))
+        held = None if fixed is None else (fixed, np.zeros(len(fixed)))
+        self._columns = LeastSquaresFit(problem.consequent_solver.ridge, None, held)
 
     def _member(self, x) -> _Member:
         problem, layout = self.problem, self.problem.layout
@@ -101,13 +103,13 @@ class MemberFit:
 
             def fit(folds):
                 system = grams.system(weights, folds)
-                solution = solve_consistent(prior, system.gram, system.rhs, gamma, self.problem.fit.ridge,
+                solution = solve_consistent(prior, system.gram, system.rhs, gamma, self.problem.consequent_solver.ridge,
                                             starts.get("last"))
                 starts["last"] = solution.theta
                 return solution.theta
             return fit
 
-        ridge = max(self.problem.fit.ridge, RIDGE_FLOOR)
+        ridge = max(self.problem.consequent_solver.ridge, RIDGE_FLOOR)
 
         def fit(folds):
             system = grams.system(weights, folds)

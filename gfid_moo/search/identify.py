@@ -27,7 +27,7 @@ from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel
 from gfid_moo.greybox.mass_matrix import MassMatrixCheck, check_mass_matrix, has_inertia
 from gfid_moo.operators.archive import NonDominatedArchive
 from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem, joint_errors
-from gfid_moo.problems.definition import BuiltProblem
+from gfid_moo.problems.pipeline import BuiltProblem
 from gfid_moo.problems.member_fit import MemberFit
 from gfid_moo.errors import SearchError, UsageError
 
@@ -258,7 +258,7 @@ def identify(problem, search: SearchSettings | None = None, *, algorithm: Algori
             return Identification(problem, name, seed, X, F, chosen, None, archive.history,
                                   result.algorithm.evaluator.n_eval, time.perf_counter() - start,
                                   pd.DataFrame(index=range(len(X))), "training objective", None)
-        parts = {"training": refit if refit is not None else getattr(problem, "training", None),
+        parts = {"training": refit if refit is not None else getattr(problem, "fit_set", None),
                  "validation": validation, "test": test}
         predicted = predictions(models, parts, n_threads)
         errors = member_errors(models, parts, predicted)
@@ -267,7 +267,7 @@ def identify(problem, search: SearchSettings | None = None, *, algorithm: Algori
             score = np.array([problem.error(tau, validation.tau, validation.weight) for tau in predicted["validation"]])
             chosen_on = "validation"
     if joint_range is None:
-        joint_range = (problem.training.q.min(axis=0), problem.training.q.max(axis=0))
+        joint_range = (problem.fit_set.q.min(axis=0), problem.fit_set.q.max(axis=0))
     if not (positive_definite and has_inertia(problem.layout.structure)):
         joint_range = ()  # no inertia function: no mass matrix to check
     checks = [check_mass_matrix(model, *joint_range) for model in models]

@@ -70,13 +70,14 @@ def built_problem(ref: ProblemRef):
             _BUILT[key] = PymooBenchmark(ref.source[len(PYMOO_PREFIX):])
         else:
             from gfid_moo.problems.definition import ProblemDefinition
+            from gfid_moo.problems.pipeline import build_problem
 
             definition = ProblemDefinition.from_toml(ref.source)
             data_key = (definition.robot, definition.data_file, definition.test_file, definition.samples,
                         definition.test_samples, definition.seed, definition.noise)
             if data_key not in _DATA:
                 _DATA[data_key] = definition.load_data()
-            _BUILT[key] = definition.build(*_DATA[data_key])
+            _BUILT[key] = build_problem(definition, *_DATA[data_key])
     return _BUILT[key]
 
 
