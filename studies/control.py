@@ -121,12 +121,9 @@ def rows(name: str, report: dict, noise: str) -> list[dict]:
 
 
 def main(argv=None) -> int:
-    from gfid_moo.search.settings import SearchSettings
+    from gfid_moo.study.script import study_parser
 
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=ROOT / "results" / "control")
-    parser.add_argument("--evals", type=int, default=SearchSettings.n_evals, help="budget of every search")
-    parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
+    parser = study_parser(__doc__, ROOT / "results" / "control")
     parser.add_argument("--case", default=None, help=argparse.SUPPRESS)  # identify one case, in this process
     args = parser.parse_args(argv)
     from gfid_moo.atomic import write_text_atomic

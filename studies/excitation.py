@@ -19,7 +19,6 @@ from 20 s of the plan and 60 s of the random path (noise seed 0).
 """
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import sys
@@ -190,13 +189,12 @@ def figure(table: pd.DataFrame, path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=ROOT / "results" / "excitation")
-    parser.add_argument("--evals", type=int, default=12_000)
+    from gfid_moo.study.script import study_parser
+
+    parser = study_parser(__doc__, ROOT / "results" / "excitation", evals=12_000)
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--only", nargs="*", default=None, choices=list(ARMS))
-    parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
     args = parser.parse_args(argv)
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.study.analysis import write_frame

@@ -138,12 +138,9 @@ def figure(frame: pd.DataFrame, path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    from gfid_moo.search.settings import SearchSettings
+    from gfid_moo.study.script import study_parser
 
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=ROOT / "results" / "generalisation")
-    parser.add_argument("--evals", type=int, default=SearchSettings.n_evals, help="budget of every search")
-    parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
+    parser = study_parser(__doc__, ROOT / "results" / "generalisation")
     parser.add_argument("--only", nargs="*", default=None, help="run only these cases (names as in the table)")
     parser.add_argument("--case", default=None, help=argparse.SUPPRESS)  # one case, in this process
     args = parser.parse_args(argv)

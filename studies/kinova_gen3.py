@@ -16,7 +16,6 @@ and the consistent fit on the training files with that file. Writes kinova_gen3.
 """
 from __future__ import annotations
 
-import argparse
 import platform
 import resource
 import sys
@@ -165,12 +164,9 @@ def figure(record: dict, path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    from gfid_moo.search.settings import SearchSettings
+    from gfid_moo.study.script import study_parser
 
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=ROOT / "results" / "real_robots")
-    parser.add_argument("--evals", type=int, default=SearchSettings.n_evals, help="budget of every search")
-    parser.add_argument("--fresh", action="store_true", help="rerun though the kept run is still valid")
+    parser = study_parser(__doc__, ROOT / "results" / "real_robots")
     args = parser.parse_args(argv)
     from threadpoolctl import threadpool_limits
 

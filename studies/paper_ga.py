@@ -15,7 +15,6 @@ its targets in summary.json. Runs are kept in OUT/runs/ (--fresh runs them again
 """
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import sys
@@ -154,13 +153,13 @@ def figure(runs: list[dict], target: float, path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=ROOT / "results" / "paper_ga")
+    from gfid_moo.study.script import study_parser
+
+    parser = study_parser(__doc__, ROOT / "results" / "paper_ga", evals=None)
     parser.add_argument("--seeds", type=int, default=11)
     parser.add_argument("--evolve-evals", type=int, default=300_000)
     parser.add_argument("--lsq-evals", type=int, default=5_000)
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--fresh", action="store_true", help="rerun the kept runs too")
     args = parser.parse_args(argv)
     from gfid_moo.study.kept import keep_run, kept_run
 

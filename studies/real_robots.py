@@ -21,7 +21,6 @@ nonlinear-benchmarks downloads from the web, robot-descriptions holds URDFs only
 """
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import resource
@@ -180,13 +179,10 @@ def figure(runs: list[dict], path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    from gfid_moo.search.settings import SearchSettings
+    from gfid_moo.study.script import study_parser
 
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=ROOT / "results" / "real_robots")
-    parser.add_argument("--evals", type=int, default=SearchSettings.n_evals, help="budget of every search")
+    parser = study_parser(__doc__, ROOT / "results" / "real_robots")
     parser.add_argument("--only", nargs="*", default=None, choices=list(CASES))
-    parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
     args = parser.parse_args(argv)
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.study.analysis import write_frame

@@ -9,7 +9,7 @@ from gfid_moo.greybox.model_file import constant_model, load_model, save_model
 from gfid_moo.greybox.structure import GreyBoxStructure, StructureError, load_structure
 from gfid_moo.identification.least_squares import fit_constants, relative_rms_error
 from gfid_moo.problems.definition import ProblemDefinition, ProblemFileError
-from gfid_moo.problems.pipeline import build_problem
+from gfid_moo.problems.pipeline import build_problem, problem_structure
 from gfid_moo.robots import load_robot
 
 
@@ -153,6 +153,6 @@ def test_the_backbone_never_falls_back_to_the_default_robot(tmp_path):
     definition = ProblemDefinition.from_toml(path)
     assert definition.robot == "scara" and definition.structure_robot is None
     with pytest.raises(ProblemFileError, match="needs the robot"):
-        definition._structure(4)
+        problem_structure(definition, 4)
     path.write_text('[data]\nrobot = "vertical_arm"\n[structure]\nname = "rigid_body"\n')
     assert ProblemDefinition.from_toml(path).structure_robot == "vertical_arm"

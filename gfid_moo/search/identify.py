@@ -86,6 +86,17 @@ class Heartbeat(Callback):
             print(f"[{time.strftime('%H:%M:%S')}] {self.label}: {algorithm.evaluator.n_eval}/{self.n_evals} "
                   f"evaluations, {now - self._start:.0f} s", file=self.stream or sys.stderr, flush=True)
 
+    def stage(self, what: str):
+        """A progress function (done, total) for the work after the search: a line at most every every_s
+        seconds and one when it is done."""
+        def progress(done: int, total: int) -> None:
+            now = time.perf_counter()
+            if now - self._last >= self.every_s or done == total:
+                self._last = now
+                print(f"[{time.strftime('%H:%M:%S')}] {self.label}: {what} {done}/{total}, {now - self._start:.0f} s",
+                      file=self.stream or sys.stderr, flush=True)
+        return progress
+
 
 class ArchiveCallback(Callback):
     """Keeps every non-dominated feasible (X, F) evaluated so far, in objective order, and (n_eval, F of the
@@ -148,13 +159,27 @@ class Identification:
         return errors
 
 
-def parallel_map(function, items, n_threads: int = 1) -> list:
-    """[function(item) for item in items] on n_threads threads (one BLAS thread each; same results)."""
+def parallel_map(function, items, n_threads: int = 1, progress=None) -> list:
+    """[function(item) for item in items] on n_threads threads (one BLAS thread each; same results);
+    progress(done, total) after each item, if given."""
     items = list(items)
     if n_threads <= 1 or len(items) <= 1:
-        return [function(item) for item in items]
+        return _collected(map(function, items), len(items), progress)
     with threadpool_limits(limits=1), ThreadPoolExecutor(n_threads) as pool:
-        return list(pool.map(function, items))
+        return _collected(pool.map(function, items), len(items), progress)
+
+
+def _no_progress(what: str) -> None:
+    return None
+
+
+def _collected(results, total: int, progress) -> list:
+    done = []
+    for result in results:
+        done.append(result)
+        if progress is not None:
+            progress(len(done), total)
+    return done
 
 
 def predictions(models, parts: dict[str, JointData | None], n_threads: int = 1) -> dict[str, list[np.ndarray]]:
@@ -239,8 +264,10 @@ def identify(problem, search: SearchSettings | None = None, *, algorithm: Algori
     if run_problem is not problem:
         X = run_problem.decode(X)
     n_threads = getattr(problem, "n_threads", 1)
+    beat = callback if isinstance(callback, Heartbeat) else Heartbeat(name, n_evals) if verbose else None
+    stage = _no_progress if beat is None else beat.stage
     if members is not None and members.chooses:
-        fitted = parallel_map(members.evaluate, X, n_threads)
+        fitted = parallel_map(members.evaluate, X, n_threads, stage("front members cross-validated"))
         models = [model for _, model in fitted]
         held_out = np.array([errors for (errors, _), _ in fitted])
         pooled = 100 * np.array([joints for (_, joints), _ in fitted])
@@ -252,7 +279,7 @@ def identify(problem, search: SearchSettings | None = None, *, algorithm: Algori
         errors["cv_error_percent"], errors["cv_spread_percent"] = 100 * held_out.mean(axis=1), 100 * held_out.std(axis=1)
         score, chosen_on = 100 * held_out.mean(axis=1), "cross-validation"
     else:
-        models = parallel_map(lambda x: problem.model(x, refit), X, n_threads)
+        models = parallel_map(lambda x: problem.model(x, refit), X, n_threads, stage("front members refitted"))
         if any(model is None for model in models):  # a plain pymoo problem: no models to refit or check
             chosen = decision.do(F)
             return Identification(problem, name, seed, X, F, chosen, None, archive.history,
@@ -270,7 +297,8 @@ def identify(problem, search: SearchSettings | None = None, *, algorithm: Algori
         joint_range = (problem.fit_set.q.min(axis=0), problem.fit_set.q.max(axis=0))
     if not (positive_definite and has_inertia(problem.layout.structure)):
         joint_range = ()  # no inertia function: no mass matrix to check
-    checks = [check_mass_matrix(model, *joint_range) for model in models]
+    checks = parallel_map(lambda model: check_mass_matrix(model, *joint_range), models, 1,
+                          stage("mass matrices checked"))
     errors["mass_matrix_min_eigenvalue"] = [c.min_eigenvalue for c in checks]
     errors["mass_matrix_positive_definite"] = [c.passed for c in checks]
     chosen, model, check, fallback = _choose(decision, score, F, models, checks, X, problem, members, final,
