@@ -210,9 +210,9 @@ def identify(problem, search: SearchSettings | None = None, *, algorithm: Algori
     matrix is positive definite at random states within joint_range (q_lower, q_upper; default: the
     problem's data; positive_definite=False: no check, e.g. for synthetic models that are not robots).
 
-    `problem` is a built problem file (gfid_moo.problems.definition.BuiltProblem), whose data parts are
-    used unless given, or a GreyBoxFuzzyProblem (or any pymoo problem) with the parts given one by one. `algorithm`, a
-    pymoo Algorithm, replaces search.algorithm's (pop_size then as the algorithm sets it).
+    `problem` is a built problem file (gfid_moo.problems.pipeline.BuiltProblem), whose data parts are used
+    unless given, or a GreyBoxFuzzyProblem (or any pymoo problem) with the parts given one by one.
+    `algorithm`, a pymoo Algorithm, replaces search.algorithm's (pop_size then as the algorithm sets it).
 
     With `members` that choose (blocked cross-validation), every member is fitted on the members' data and
     scored by its mean held-out error. Otherwise every member's consequents are refitted on `refit` (lsq
