@@ -16,7 +16,9 @@ from threadpoolctl import threadpool_limits
 
 from gfid_moo.algorithms.factory import make_algorithm
 from gfid_moo.search.identify import identify
+from gfid_moo.search.settings import SearchSettings
 from gfid_moo.problems.definition import ProblemDefinition
+from gfid_moo.problems.pipeline import build_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,7 +51,7 @@ def main() -> None:
     with threadpool_limits(1):
         for name in ("scara.toml", "scara_paper.toml"):
             start = time.perf_counter()
-            built = ProblemDefinition.from_toml(ROOT / "problems" / name).build()
+            built = build_problem(ProblemDefinition.from_toml(ROOT / "problems" / name))
             problem = built.problem
             print(f"\n{name}: built in {time.perf_counter() - start:.1f} s, {problem.consequents} consequents, "
                   f"{problem.encoding} encoding, {problem.n_var} variables, "
@@ -60,7 +62,7 @@ def main() -> None:
                 vectorised, looped, same = evaluations_per_second(problem, X, args.repeats)
                 print(f"  evaluations/s, {what} population of {len(X)}: vectorised {vectorised:,.0f}, "
                       f"per-individual loop {looped:,.0f}, ratio {vectorised / looped:.1f}x, identical: {same}")
-            result = identify(problem, "nsga2", seed=0, n_evals=args.evals, pop_size=args.pop)
+            result = identify(problem, SearchSettings(n_evals=args.evals, pop_size=args.pop))
             print(f"  NSGA-II, {result.n_eval} evaluations: {result.seconds:.1f} s wall, "
                   f"front of {len(result.F)}, chosen F = {np.round(result.F[result.chosen], 4).tolist()}")
 

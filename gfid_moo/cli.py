@@ -15,23 +15,9 @@ from gfid_moo.greybox.structure import DEFAULT_STRUCTURE
 from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL
 from gfid_moo.paper import PAPER_TABLE_1
 from gfid_moo.robots.robot import DEFAULT_FRICTION_EPS, DEFAULT_STRIBECK_VELOCITY
+from gfid_moo.search.settings import SearchSettings
 from gfid_moo.errors import GfidMooError, UsageError
-
-class Progress:
-    """A one-line progress display on stderr (silent when stderr is not a terminal, unless forced)."""
-
-    def __init__(self, label: str, enabled: bool | None = None):
-        self.label = label
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self._last = -1
-
-    def __call__(self, fraction: float) -> None:
-        percent = int(100 * fraction)
-        if self.enabled and percent != self._last:
-            self._last = percent
-            end = "\n" if percent >= 100 else ""
-            print(f"\r{self.label}: {percent:3d}%", end=end, file=sys.stderr, flush=True)
-
+from gfid_moo.progress import Progress
 
 def _structure_for(args, n_joints: int):
     from gfid_moo.greybox.structure import load_structure
@@ -368,6 +354,7 @@ def cmd_identify(args) -> int:
     from gfid_moo.greybox.model_file import save_model
     from gfid_moo.search.identify import identify, member_errors
     from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.problems.pipeline import build_problem
 
     start = time.perf_counter()
     definition = ProblemDefinition.from_toml(args.problem)
@@ -378,26 +365,21 @@ def cmd_identify(args) -> int:
     out = check_output_dir(args.out, inputs=[args.problem, args.test, *_definition_files(definition)],
                            files=("pareto.csv", "model.json", "summary.json", "checkpoint/settings.json",
                                   "checkpoint/state.pkl", "checkpoint/front.csv"))
-    for option, value, minimum in (("--evals", args.evals, 1), ("--pop-size", args.pop_size, 2)):
-        if value < minimum:
-            raise UsageError(f"{option} must be >= {minimum}, got {value}")
-    if not (np.isfinite(args.tolerance) and args.tolerance >= 0):
-        raise UsageError(f"--tolerance must be a finite number >= 0, got {args.tolerance}")
+    search = SearchSettings.from_arguments(args)
     checkpoint = _identify_checkpoint(args, definition, out)
     data, test = definition.read_data(args.data, args.test) if args.data else (None, None)
     if args.test and not args.data:
         test = definition.read_test(args.test)
-    built = definition.build(data, test)
+    built = build_problem(definition, data, test)
     print_data_notes(built.data, built.test if definition.log_options().has_test_part else None)
     problem = built.problem
     n_reduced = 0 if built.reduction is None else len(built.reduction.selected_)
     print(f"{built.data.n_samples} samples: training part {built.training.n_samples}, validation "
-          f"{built.validation.n_samples}, reduced set {n_reduced}, GA fit set {built.fit.n_samples} "
+          f"{built.validation.n_samples}, reduced set {n_reduced}, GA fit set {built.fit_set.n_samples} "
           f"(at most {problem.max_columns} columns), refit on {built.refit.n_samples}; "
           f"{problem.consequents} consequents, {problem.encoding} encoding, {problem.n_var} variables",
           file=sys.stderr)
-    result = identify(problem, args.algorithm, args.seed, args.evals, args.pop_size, args.tolerance,
-                      verbose=not args.quiet, checkpoint=checkpoint, **built.parts())
+    result = identify(built, search, verbose=not args.quiet, checkpoint=checkpoint)
     out.mkdir(parents=True, exist_ok=True)
     write_table(result.pareto_table(), out / "pareto.csv")
     fitted_on = built.members.data if built.members is not None and built.members.chooses else built.refit
@@ -410,7 +392,7 @@ def cmd_identify(args) -> int:
         fitted = ("training, validation: refitted on the training part; test: the model file, refitted "
                   f"on {built.final.n_samples} samples (training and validation parts)")
     chosen = {"F": result.F[result.chosen].tolist(), "fls": result.model.fls_names,
-              "rule": f"fewest MFs + rules within {args.tolerance:.0%} of the best {result.chosen_on} error, "
+              "rule": f"fewest MFs + rules within {search.rel_tol:.0%} of the best {result.chosen_on} error, "
                       "with a positive definite mass matrix",
               "errors": fitted, "mass_matrix": None if result.mass_matrix is None else result.mass_matrix.as_dict()}
     if result.fallback:
@@ -421,9 +403,9 @@ def cmd_identify(args) -> int:
     errors = result.chosen_errors()
     chosen.update({f"{part}_rel_rms_percent": values for part, values in errors.items()})
     summary = {
-        "problem": definition.label, "algorithm": args.algorithm, "seed": args.seed, "n_eval": result.n_eval,
+        "problem": definition.label, "algorithm": search.algorithm, "seed": search.seed, "n_eval": result.n_eval,
         "samples": {"data": built.data.n_samples, "training": built.training.n_samples,
-                    "validation": built.validation.n_samples, "reduced": n_reduced, "fit": built.fit.n_samples,
+                    "validation": built.validation.n_samples, "reduced": n_reduced, "fit": built.fit_set.n_samples,
                     "refit": built.refit.n_samples, "final": built.final.n_samples,
                     "test": 0 if built.test is None else built.test.n_samples},
         "unmeasured_torques": built.data.meta.get("unmeasured_torques", []),
@@ -492,7 +474,7 @@ def _identify_checkpoint(args, definition, out: Path):
         settings["structure.robot"] = list(robot_identity(definition.structure_robot) or [definition.structure_robot])
     if definition.log_options().changed():
         settings["data preparation"] = repr(definition.log_options())
-    settings.update(algorithm=args.algorithm, seed=args.seed, n_evals=args.evals, pop_size=args.pop_size,
+    settings.update(algorithm=args.algorithm, seed=args.seed, n_evals=args.n_evals, pop_size=args.pop_size,
                     versions=f"gfid_moo {gfid_moo.__version__}, pymoo {pymoo.__version__}")
     checkpoint = Checkpoint(out / "checkpoint", settings)
     if args.restart:
@@ -539,42 +521,19 @@ def cmd_predict(args) -> int:
 
 def cmd_control(args) -> int:
     """Track a path the model was not trained on: the PID alone, with the model's feedforward, with the true model's."""
-    from gfid_moo.atomic import check_output_dir, write_text_atomic
-    from gfid_moo.control import (CONTROL_RATE_HZ, TrackingTask, check_model, check_model_robot, compare_controllers,
-                                  tracking_path)
-    from gfid_moo.control.report import summary, tracking_figure, tracking_table
-    from gfid_moo.data.files import write_table
-    from gfid_moo.data.simulation import NoiseModel
-    from gfid_moo.greybox.model_file import load_model, recorded_robot
-    from gfid_moo.robots import load_robot
+    from gfid_moo.control import CONTROL_RATE_HZ
+    from gfid_moo.control.comparison import compare_model_files
 
-    out = check_output_dir(args.out, inputs=[args.model, args.constants, args.robot],
-                           files=("tracking.csv", "tracking.json", "tracking.png"))
-    robot = load_robot(args.robot)
     files = {"model": args.model, **({"constants": args.constants} if args.constants else {})}
-    models = {name: load_model(path) for name, path in files.items()}
-    for name, model in models.items():
-        label = f"{files[name]} (--{name})" if name == "constants" else files[name]
-        check_model(model, robot, label)
-        check_model_robot(recorded_robot(files[name]), args.robot, label)
-    noise = NoiseModel.none() if args.no_noise else NoiseModel()
-    task = TrackingTask(robot, tracking_path(robot, args.path, args.duration, args.seed), args.duration,
-                        noise=noise, seed=args.seed)
-    start = time.perf_counter()
-    runs = compare_controllers(task, models, Progress(f"control {robot.name}"))
-    seconds = time.perf_counter() - start
-    table = tracking_table(runs, task)
-    report = summary(runs, task, {"models": files, "path": {"kind": args.path, "seed": args.seed}})
-    out.mkdir(parents=True, exist_ok=True)
-    write_table(table, out / "tracking.csv")
-    write_text_atomic(out / "tracking.json", _json(report) + "\n")
-    tracking_figure(runs, task, out / "tracking.png")
+    comparison = compare_model_files(args.robot, files, args.out, args.path, args.seed, args.duration,
+                                     noise=not args.no_noise, progress=Progress(f"control {args.robot}"))
+    report, table, robot, out = comparison.report, comparison.table, comparison.task.robot, Path(args.out)
     if args.json:
         print(_json(report))
         return 0
-    kind = "noise-free" if noise.is_none else "the data generation's sensor noise"
+    kind = "noise-free" if args.no_noise else "the data generation's sensor noise"
     print(f"{robot.name}: {args.path} path (seed {args.seed}), {args.duration:g} s at {CONTROL_RATE_HZ:g} Hz "
-          f"(zero-order hold, explicit midpoint), {kind}; {seconds:.1f} s")
+          f"(zero-order hold, explicit midpoint), {kind}; {comparison.seconds:.1f} s")
     print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     for name, ratio in report["ratios"].items():
         print(f"{name}: RMS error {ratio['worst_pid_over_model']:.3g}x below the PID alone, "
@@ -674,12 +633,7 @@ def build_parser() -> argparse.ArgumentParser:
     identify.add_argument("--test", default=None, help="test data file (default: the problem's test path)")
     identify.add_argument("--urdf", default=None,
                           help="robot name or URDF file of a rigid_body structure (default: structure.robot)")
-    identify.add_argument("--algorithm", default="nsga2", help="mpga | nsga2 | smsemoa | agemoea2")
-    identify.add_argument("--seed", type=int, default=0)
-    identify.add_argument("--evals", type=int, default=10_000, help="budget of objective evaluations")
-    identify.add_argument("--pop-size", type=int, default=100)
-    identify.add_argument("--tolerance", type=float, default=0.05,
-                          help="choose the simplest model within this relative error of the best")
+    SearchSettings.add_arguments(identify)
     identify.add_argument("--out", required=True, help="output folder: pareto.csv, model.json, summary.json; "
                                                        "OUT/checkpoint while running (resumed on a restart)")
     identify.add_argument("--restart", action="store_true",

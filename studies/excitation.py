@@ -19,7 +19,6 @@ from 20 s of the plan and 60 s of the random path (noise seed 0).
 """
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import sys
@@ -134,8 +133,10 @@ def fls_rows(name: str, setting: str, robot, planned, test) -> list[dict]:
 
     from gfid_moo.data.simulation import simulate_pid
     from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.problems.greybox_fuzzy import joint_errors
     from gfid_moo.search.identify import Heartbeat, identify
+    from gfid_moo.search.settings import SearchSettings
 
     definition = replace(ProblemDefinition.from_toml(ROOT / "problems" / "real_arm.toml"), structure_robot=name,
                          label=f"{name}_{setting}")
@@ -143,9 +144,9 @@ def fls_rows(name: str, setting: str, robot, planned, test) -> list[dict]:
     for kind, duration in FLS_PATHS:
         path = planned.repeated(duration) if kind == "planned" else None
         data = simulate_pid(robot, n_samples=int(round(duration / DT_S)), seed=0, path=path)
-        built = definition.build(data)
-        model = identify(built.problem, "nsga2", 0, FLS_EVALS, 100, callback=Heartbeat(
-            f"{name}, {setting}, {kind} {duration:g} s", FLS_EVALS), **built.parts()).model
+        built = build_problem(definition, data)
+        model = identify(built, SearchSettings(n_evals=FLS_EVALS), callback=Heartbeat(
+            f"{name}, {setting}, {kind} {duration:g} s", FLS_EVALS)).model
         errors = joint_errors(model.predict(test), test)
         rows.append({"arm": name, "setting": setting, "fit": FLS_FIT, "path": kind, "seconds": duration, "seed": 0,
                      "mean": float(np.mean(errors)), "fls": model.fls_names,
@@ -188,13 +189,12 @@ def figure(table: pd.DataFrame, path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=ROOT / "results" / "excitation")
-    parser.add_argument("--evals", type=int, default=12_000)
+    from gfid_moo.study.script import study_parser
+
+    parser = study_parser(__doc__, ROOT / "results" / "excitation", evals=12_000)
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--only", nargs="*", default=None, choices=list(ARMS))
-    parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
     args = parser.parse_args(argv)
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.study.analysis import write_frame

@@ -71,7 +71,9 @@ def run_case(name: str, case: dict, evals: int) -> dict:
 
     from gfid_moo.identification.base_parameters import fit_base_parameters
     from gfid_moo.search.identify import Heartbeat, identify, member_errors
+    from gfid_moo.search.settings import SearchSettings
     from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
     from gfid_moo.robots import load_robot
 
@@ -79,10 +81,9 @@ def run_case(name: str, case: dict, evals: int) -> dict:
     definition = ProblemDefinition.from_toml(ROOT / "problems" / case["problem"])
     definition = replace(definition, robot=case["robot"], seed=case["seed"], label=name)
     with threadpool_limits(1):
-        built = definition.build()
+        built = build_problem(definition)
         problem, test = built.problem, built.test
-        result = identify(problem, "nsga2", 0, evals, 100, callback=Heartbeat(name, evals),
-                          **{**built.parts(), "test": test})
+        result = identify(built, SearchSettings(n_evals=evals), callback=Heartbeat(name, evals))
         constants = member_errors([problem.constant_model()], {"test": test}).iloc[0].tolist()
         floor = fit_base_parameters(load_robot(case["robot"]), built.labelled).predict(test)
     return {
@@ -92,7 +93,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
         "floor_test_percent": relative_rms_percent(floor, test.tau).tolist(),
         "validation_percent": result.chosen_errors().get("validation"),
         "samples": {"data": built.data.n_samples, "reduced": 0 if built.reduction is None else
-                    len(built.reduction.selected_), "fit": built.fit.n_samples, "final": built.final.n_samples,
+                    len(built.reduction.selected_), "fit": built.fit_set.n_samples, "final": built.final.n_samples,
                     "test": test.n_samples},
         "max_columns": problem.max_columns, "seconds": round(time.perf_counter() - start, 1),
         "peak_memory_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
@@ -137,10 +138,9 @@ def figure(frame: pd.DataFrame, path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=ROOT / "results" / "generalisation")
-    parser.add_argument("--evals", type=int, default=10_000)
-    parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
+    from gfid_moo.study.script import study_parser
+
+    parser = study_parser(__doc__, ROOT / "results" / "generalisation")
     parser.add_argument("--only", nargs="*", default=None, help="run only these cases (names as in the table)")
     parser.add_argument("--case", default=None, help=argparse.SUPPRESS)  # one case, in this process
     args = parser.parse_args(argv)

@@ -16,7 +16,6 @@ and the consistent fit on the training files with that file. Writes kinova_gen3.
 """
 from __future__ import annotations
 
-import argparse
 import platform
 import resource
 import sys
@@ -51,18 +50,19 @@ def run(evals: int) -> dict:
     from gfid_moo.identification.backbone import urdf_torque
     from gfid_moo.identification.least_squares import fit_constants
     from gfid_moo.problems.greybox_fuzzy import joint_errors
+    from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.search.identify import Heartbeat, identify
+    from gfid_moo.search.settings import SearchSettings
 
     start = time.perf_counter()
     problem_definition = definition()
     data, _ = problem_definition.read_data([DATA / f"{name}.csv.gz" for name in TRAINING])
-    built = problem_definition.build(data)
+    built = build_problem(problem_definition, data)
     seconds = {"preparation and consistent backbone": time.perf_counter() - start}
     tests = {name: problem_definition.read_test(DATA / f"{name}.csv.gz", data.n_joints).with_measured(
         built.data.measured) for name in TESTS}
     tick = time.perf_counter()
-    result = identify(built.problem, "nsga2", 0, evals, 100, callback=Heartbeat("kinova_gen3", evals),
-                      **built.parts())
+    result = identify(built, SearchSettings(n_evals=evals), callback=Heartbeat("kinova_gen3", evals))
     seconds["search and choice"] = time.perf_counter() - tick
     structure = built.problem.layout.structure
     measured = built.data.measured.astype(float)
@@ -164,10 +164,9 @@ def figure(record: dict, path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=ROOT / "results" / "real_robots")
-    parser.add_argument("--evals", type=int, default=10_000)
-    parser.add_argument("--fresh", action="store_true", help="rerun though the kept run is still valid")
+    from gfid_moo.study.script import study_parser
+
+    parser = study_parser(__doc__, ROOT / "results" / "real_robots")
     args = parser.parse_args(argv)
     from threadpoolctl import threadpool_limits
 

@@ -21,7 +21,6 @@ nonlinear-benchmarks downloads from the web, robot-descriptions holds URDFs only
 """
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import resource
@@ -70,9 +69,9 @@ def case_settings(case: str, evals: int) -> dict:
 
 
 def percent(predicted, measured) -> list[float]:
-    from gfid_moo.identification.least_squares import relative_rms_error
+    from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
 
-    return (100 * relative_rms_error(predicted, measured)).tolist()
+    return relative_rms_percent(predicted, measured).tolist()
 
 
 def run_arm(case: str, evals: int, folder: Path) -> dict:
@@ -84,8 +83,10 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
     from gfid_moo.greybox.structure import load_structure
     from gfid_moo.identification.least_squares import fit_constants, fit_constants_weighted
     from gfid_moo.problems.definition import ProblemDefinition
+    from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.errors import SearchError
     from gfid_moo.search.identify import Heartbeat, identify
+    from gfid_moo.search.settings import SearchSettings
 
     start = time.perf_counter()
     name, seed, log_seconds, period_s, test_window = CASES[case]
@@ -109,25 +110,24 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
                                           ("backbone + FLS terms (real_arm.toml)", definition)):
             tick = time.perf_counter()
             try:
-                built = problem_definition.build(data, test)
+                built = build_problem(problem_definition, data, test)
             except ValueError as err:  # a short log's cond already exceeds S_n: no section-4 set
                 if "no selection can reach" not in str(err):
                     raise
                 print(f"{case}, {label}: {err}; the evenly spaced fit set instead", file=sys.stderr)
                 notes = {"section-4 reduction": str(err)}
-                built = replace(problem_definition, reduce=False).build(data, test)
+                built = build_problem(replace(problem_definition, reduce=False), data, test)
             constants_label = "paper structure: constants" if label.startswith("paper") else \
                 "classical: viscous, Coulomb, offset"
             models[constants_label] = percent(fit_constants(built.problem.layout.structure, built.labelled)
                                               .predict(test), test.tau)
             try:
-                result = identify(built.problem, "nsga2", 0, evals, 100, callback=heartbeat(label),
-                                  **{**built.parts(), "test": test})
+                result = identify(built, SearchSettings(n_evals=evals), callback=heartbeat(label), test=test)
             except SearchError as err:  # no member of a data-only structure is a physical robot: say so, show it
                 print(f"{case}, {label}: {err}; chosen again without the check", file=sys.stderr)
                 notes = {**notes, label: f"{err}: chosen without the mass-matrix check"}
-                result = identify(built.problem, "nsga2", 0, evals, 100, callback=heartbeat(label),
-                                  **{**built.parts(), "test": test, "positive_definite": False})
+                result = identify(built, SearchSettings(n_evals=evals), callback=heartbeat(label), test=test,
+                                  positive_definite=False)
                 models[f"{label}, no positive definite model"] = result.chosen_errors()["test"]
             else:
                 models[label] = result.chosen_errors()["test"]
@@ -179,11 +179,10 @@ def figure(runs: list[dict], path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, default=ROOT / "results" / "real_robots")
-    parser.add_argument("--evals", type=int, default=10_000)
+    from gfid_moo.study.script import study_parser
+
+    parser = study_parser(__doc__, ROOT / "results" / "real_robots")
     parser.add_argument("--only", nargs="*", default=None, choices=list(CASES))
-    parser.add_argument("--fresh", action="store_true", help="rerun the cases whose kept runs are still valid")
     args = parser.parse_args(argv)
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.study.analysis import write_frame

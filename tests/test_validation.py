@@ -1,4 +1,4 @@
-"""Issue 8: honest error estimates, a fit set sized for the model, bounded memory."""
+"""Honest error estimates, a fit set sized for the model, bounded memory."""
 import json
 import tracemalloc
 
@@ -11,8 +11,10 @@ from gfid_moo import GreyBoxFuzzyProblem
 from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.data.split import contiguous_split, evenly_spaced
 from gfid_moo.search.identify import SimplestWithinTolerance, identify
+from gfid_moo.search.settings import SearchSettings
 from gfid_moo.problems import greybox_fuzzy
 from gfid_moo.problems.definition import ProblemDefinition, ProblemFileError
+from gfid_moo.problems.pipeline import build_problem
 
 from test_greybox_fuzzy import generating_model, make_layout, uniform_data
 
@@ -68,7 +70,7 @@ def test_the_chosen_model_follows_the_validation_data():
     _, truth = generating_model(layout, probe, seed=7)
     measured = JointData(data.t_s, data.q, data.dq, data.ddq, truth.predict(data))
     problem = _lsq_problem(measured)
-    plain = identify(problem, "nsga2", seed=0, n_evals=300, pop_size=20, positive_definite=False)  # random FLSs
+    plain = identify(problem, SearchSettings(n_evals=300, pop_size=20), positive_definite=False)  # random FLSs
     assert len(plain.X) > 1
     other = next(i for i in range(len(plain.X)) if i != plain.chosen
                  and not np.allclose(plain.errors.filter(like="rel_rms").iloc[i],
@@ -76,7 +78,7 @@ def test_the_chosen_model_follows_the_validation_data():
     validation = uniform_data(150, seed=11)
     validation = JointData(validation.t_s, validation.q, validation.dq, validation.ddq,
                            problem.model(plain.X[other]).predict(validation))
-    steered = identify(problem, "nsga2", seed=0, n_evals=300, pop_size=20, validation=validation,
+    steered = identify(problem, SearchSettings(n_evals=300, pop_size=20), validation=validation,
                        positive_definite=False)
     assert steered.chosen_on == "validation"
     np.testing.assert_allclose(steered.model.predict(validation), validation.tau, atol=1e-6)
@@ -139,7 +141,7 @@ def test_too_large_a_model_for_the_data_is_refused_before_any_work(tmp_path):
     definition = ProblemDefinition.from_toml(path)
     data = uniform_data(30)  # 120 equations: 12 columns at 10 per column, fewer than the 12 + 22 unknowns
     with pytest.raises(ProblemFileError, match="allows 12 columns"):
-        definition.build(data, None)
+        build_problem(definition, data, None)
 
 
 def test_the_choice_refuses_a_bad_tolerance_and_skips_non_finite_errors():
