@@ -48,7 +48,7 @@ def main() -> None:
 
     from gfid_moo.data.faults import with_spikes
     from gfid_moo.data.simulation import NoiseModel, random_test_path, simulate_pid
-    from gfid_moo.identification.base_parameters import fit_base_parameters
+    from gfid_moo.regression.base_parameters import fit_base_parameters
     from gfid_moo.problems.greybox_fuzzy import joint_errors
     from gfid_moo.robots import load_robot
 

@@ -15,8 +15,8 @@ import numpy as np
 from gfid_moo.data.simulation import simulate_pid
 from gfid_moo.greybox.regressor import regressor_blocks
 from gfid_moo.greybox.structure import load_structure
-from gfid_moo.identification.design import greedy_d_optimal, log_det_information, random_subset
-from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL, reduce_training_set
+from gfid_moo.regression.design import greedy_d_optimal, log_det_information, random_subset
+from gfid_moo.regression.reduction import DEFAULT_SN, DEFAULT_TOL, reduce_training_set
 from gfid_moo.robots import load_robot
 
 

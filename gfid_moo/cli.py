@@ -12,7 +12,7 @@ import numpy as np
 from gfid_moo.data.joint_data import DataError
 from gfid_moo.data.preparation import RESAMPLE_METHODS, LogOptions
 from gfid_moo.greybox.structure import DEFAULT_STRUCTURE
-from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL
+from gfid_moo.regression.reduction import DEFAULT_SN, DEFAULT_TOL
 from gfid_moo.paper import PAPER_TABLE_1
 from gfid_moo.robots.robot import DEFAULT_FRICTION_EPS, DEFAULT_STRIBECK_VELOCITY
 from gfid_moo.search.settings import SearchSettings
@@ -188,7 +188,7 @@ def print_data_notes(data, test=None) -> None:
 def cmd_lsq(args) -> int:
     from gfid_moo.atomic import check_output_file
     from gfid_moo.greybox.model_file import constant_model, save_model
-    from gfid_moo.identification.least_squares import fit_constants
+    from gfid_moo.regression.least_squares import fit_constants
 
     _check_urdf_applies(args.structure, args.urdf)
     if args.out:
@@ -237,8 +237,8 @@ def cmd_baseline(args) -> int:
     from gfid_moo.greybox.model_file import constant_model, save_model
     from gfid_moo.greybox.regressor import torques
     from gfid_moo.greybox.structure import load_structure
-    from gfid_moo.identification.backbone import fit_backbone, mark_unmeasured, urdf_torque
-    from gfid_moo.identification.least_squares import fit_constants, fit_constants_weighted
+    from gfid_moo.regression.backbone import fit_backbone, mark_unmeasured, urdf_torque
+    from gfid_moo.regression.least_squares import fit_constants, fit_constants_weighted
     from gfid_moo.problems.greybox_fuzzy import joint_errors
 
     out = check_output_dir(args.out, inputs=[*args.data, args.test, args.urdf],
@@ -314,7 +314,7 @@ def cmd_reduce(args) -> int:
     from gfid_moo.atomic import check_output_file
     from gfid_moo.data.files import check_data_suffix
     from gfid_moo.greybox.regressor import check_enough_rows
-    from gfid_moo.identification.reduction import reduce_training_set, warm_up
+    from gfid_moo.regression.reduction import reduce_training_set, warm_up
 
     _check_urdf_applies(args.structure, args.urdf)
     if args.out:

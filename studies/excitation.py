@@ -86,7 +86,7 @@ def run_case(name: str, setting: str, evals: int, seeds: int, folder: str) -> di
     from gfid_moo.data.path_file import path_from_data
     from gfid_moo.data.simulation import random_test_path, simulate_pid
     from gfid_moo.greybox.structure import load_structure
-    from gfid_moo.identification.least_squares import fit_constants
+    from gfid_moo.regression.least_squares import fit_constants
     from gfid_moo.problems.excitation import ExcitationSettings
     from gfid_moo.problems.greybox_fuzzy import joint_errors
     from gfid_moo.search.excite import excitation_problem, plan_excitation, plan_files, summary, write_plan

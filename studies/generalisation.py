@@ -69,7 +69,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
     """Build, identify and score one case (in this process)."""
     from threadpoolctl import threadpool_limits
 
-    from gfid_moo.identification.base_parameters import fit_base_parameters
+    from gfid_moo.regression.base_parameters import fit_base_parameters
     from gfid_moo.search.identify import Heartbeat, identify, member_errors
     from gfid_moo.search.settings import SearchSettings
     from gfid_moo.problems.definition import ProblemDefinition

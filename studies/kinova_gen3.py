@@ -47,8 +47,8 @@ def run(evals: int) -> dict:
     from gfid_moo.greybox.mass_matrix import check_mass_matrix
     from gfid_moo.greybox.model_file import constant_model
     from gfid_moo.greybox.structure import load_structure
-    from gfid_moo.identification.backbone import urdf_torque
-    from gfid_moo.identification.least_squares import fit_constants
+    from gfid_moo.regression.backbone import urdf_torque
+    from gfid_moo.regression.least_squares import fit_constants
     from gfid_moo.problems.greybox_fuzzy import joint_errors
     from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.search.identify import Heartbeat, identify
@@ -104,8 +104,8 @@ def in_sample_bounds(problem_definition, built, tests: dict, classical) -> dict:
     that file alone, and the consistent fit (unweighted) on the training files and that file, scored on that
     file."""
     from gfid_moo.greybox.model_file import constant_model
-    from gfid_moo.identification.backbone import fit_backbone
-    from gfid_moo.identification.least_squares import fit_constants
+    from gfid_moo.regression.backbone import fit_backbone
+    from gfid_moo.regression.least_squares import fit_constants
     from gfid_moo.problems.greybox_fuzzy import joint_errors
 
     measured = built.data.measured

@@ -26,10 +26,10 @@ from gfid_moo.data.files import write_table
 from gfid_moo.data.simulation import random_test_path, simulate_pid
 from gfid_moo.greybox.regressor import regressor_blocks
 from gfid_moo.greybox.structure import load_structure
-from gfid_moo.identification.base_parameters import fit_base_parameters
-from gfid_moo.identification.design import greedy_d_optimal, random_subset
-from gfid_moo.identification.least_squares import fit_constants, relative_rms_error
-from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL, reduce_training_set, warm_up
+from gfid_moo.regression.base_parameters import fit_base_parameters
+from gfid_moo.regression.design import greedy_d_optimal, random_subset
+from gfid_moo.regression.least_squares import fit_constants, relative_rms_error
+from gfid_moo.regression.reduction import DEFAULT_SN, DEFAULT_TOL, reduce_training_set, warm_up
 from gfid_moo.robots import load_robot
 from gfid_moo.study.analysis import write_frame
 from gfid_moo.study.figures import save_figure

@@ -81,7 +81,7 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
     from gfid_moo.data.excitation import excitation_path
     from gfid_moo.data.simulation import NoiseModel, simulate_log
     from gfid_moo.greybox.structure import load_structure
-    from gfid_moo.identification.least_squares import fit_constants, fit_constants_weighted
+    from gfid_moo.regression.least_squares import fit_constants, fit_constants_weighted
     from gfid_moo.problems.definition import ProblemDefinition
     from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.errors import SearchError

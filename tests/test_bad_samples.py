@@ -8,8 +8,8 @@ from gfid_moo.data.files import read_joint_data
 from gfid_moo.data.simulation import NoiseModel, random_test_path, simulate_pid
 from gfid_moo.greybox.regressor import torques
 from gfid_moo.greybox.structure import load_structure
-from gfid_moo.identification.least_squares import fit_constants, relative_rms_error
-from gfid_moo.identification.robust import tukey_weights, with_robust_weights
+from gfid_moo.regression.least_squares import fit_constants, relative_rms_error
+from gfid_moo.regression.robust import tukey_weights, with_robust_weights
 from gfid_moo.robots import load_robot
 
 
@@ -74,7 +74,7 @@ def test_tukey_weights_are_one_in_the_bulk_and_zero_far_out():
 
 
 def test_outlier_weights_keep_the_whole_bulk_at_full_weight():
-    from gfid_moo.identification.robust import outlier_weights
+    from gfid_moo.regression.robust import outlier_weights
 
     rng = np.random.default_rng(1)
     residual = rng.normal(size=(2000, 2))

@@ -3,10 +3,10 @@ import pytest
 
 from gfid_moo.data.joint_data import DataError
 from gfid_moo.data.simulation import NoiseModel, random_test_path, simulate_pid
-from gfid_moo.identification.base_parameters import (
+from gfid_moo.regression.base_parameters import (
     base_columns, column_names, fit_base_parameters, full_regressor, true_parameters,
 )
-from gfid_moo.identification.least_squares import relative_rms_error
+from gfid_moo.regression.least_squares import relative_rms_error
 from gfid_moo.robots import load_robot
 
 

@@ -320,7 +320,7 @@ def test_without_a_writable_numba_cache_the_kernels_run_uncached_with_one_line_o
         "import numba.core.caching as caching\n"
         "caching.CacheImpl._locator_classes = []   # what numba finds with a read-only package and no HOME\n"
         "import numpy as np\n"
-        "from gfid_moo.identification.reduction import reduce_training_set, warm_up\n"
+        "from gfid_moo.regression.reduction import reduce_training_set, warm_up\n"
         "warm_up()\n"
         "blocks = np.random.default_rng(0).normal(size=(300, 2, 5))\n"
         "print(len(reduce_training_set(blocks).selected_))\n", tmp_path)

@@ -10,11 +10,11 @@ from gfid_moo.greybox.mass_matrix import check_mass_matrix
 from gfid_moo.greybox.model_file import constant_model
 from gfid_moo.greybox.regressor import torques
 from gfid_moo.greybox.structure import load_structure
-from gfid_moo.identification.backbone import (
+from gfid_moo.regression.backbone import (
     Folds, blocked_folds, fit_backbone, mark_unmeasured, physical_prior, urdf_torque,
 )
-from gfid_moo.identification.consistent import ConsistentPrior, _Objective, solve_consistent
-from gfid_moo.identification.least_squares import relative_rms_error
+from gfid_moo.regression.consistent import ConsistentPrior, _Objective, solve_consistent
+from gfid_moo.regression.least_squares import relative_rms_error
 from gfid_moo.robots import load_robot
 from gfid_moo.robots.inertia import is_consistent, nearest_consistent, parameters_of, pseudo_inertia
 
@@ -149,7 +149,7 @@ def test_a_joint_without_a_measurement_does_not_move_the_fit():
 
 
 def test_generalised_eigh_survives_a_rounding_indefinite_prior():
-    from gfid_moo.identification.consistent import _generalised_eigh
+    from gfid_moo.regression.consistent import _generalised_eigh
 
     a = np.array([[2.0, 0.5], [0.5, 1.0]])
     b = np.array([[1.0, 0.0], [0.0, -1e-17]])

@@ -10,7 +10,7 @@ LAYERS = [  # low to high; a module imports only from its own layer or below
     {"data", "robots"},
     {"fuzzy", "coding"},
     {"greybox"},
-    {"identification", "control"},
+    {"regression", "control"},
     {"problems"},
     {"operators", "algorithms"},
     {"search"},

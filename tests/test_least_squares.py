@@ -5,7 +5,7 @@ from hypothesis import given, settings, strategies as st
 from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.greybox.regressor import torques
 from gfid_moo.greybox.structure import GreyBoxStructure, load_structure
-from gfid_moo.identification.least_squares import fit_constants
+from gfid_moo.regression.least_squares import fit_constants
 
 from conftest import random_joint_data
 
@@ -61,7 +61,7 @@ def test_fewer_samples_than_unknowns_is_rejected():
 
 def test_joint_weighted_constants_equal_the_explicitly_weighted_solve():
     from gfid_moo.greybox.regressor import regressor_blocks
-    from gfid_moo.identification.least_squares import joint_weights
+    from gfid_moo.regression.least_squares import joint_weights
 
     structure = load_structure("scara_paper", 4)
     data = random_joint_data(200, 4, 5)
@@ -85,7 +85,7 @@ def test_joint_weighted_constants_equal_the_explicitly_weighted_solve():
 
 
 def test_weighted_least_squares_divides_each_joint_by_its_plain_residual():
-    from gfid_moo.identification.least_squares import fit_constants_weighted, joint_weights
+    from gfid_moo.regression.least_squares import fit_constants_weighted, joint_weights
 
     structure = load_structure("scara_paper", 4)
     rng = np.random.default_rng(2)

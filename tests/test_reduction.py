@@ -4,8 +4,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gfid_moo.identification.design import greedy_d_optimal, log_det_information, random_subset
-from gfid_moo.identification.reduction import (
+from gfid_moo.regression.design import greedy_d_optimal, log_det_information, random_subset
+from gfid_moo.regression.reduction import (
     HISTORY_DTYPE,
     ReductionResult,
     block_conditions,
@@ -195,7 +195,7 @@ def test_an_sn_the_whole_record_does_not_meet_is_refused_before_the_scan():
 
 
 def test_two_threads_cope_with_a_part_whose_candidates_are_all_selected(monkeypatch):
-    import gfid_moo.identification.reduction as reduction
+    import gfid_moo.regression.reduction as reduction
 
     monkeypatch.setattr(reduction, "_SPLIT_MIN", 4)
     first = reduce_training_set(SCARA[:12], sn=1.0001, max_blocks=12, n_threads=1)

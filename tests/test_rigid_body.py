@@ -7,7 +7,7 @@ from gfid_moo.data.joint_data import JointData
 from gfid_moo.data.simulation import random_test_path
 from gfid_moo.greybox.model_file import constant_model, load_model, save_model
 from gfid_moo.greybox.structure import GreyBoxStructure, StructureError, load_structure
-from gfid_moo.identification.least_squares import fit_constants, relative_rms_error
+from gfid_moo.regression.least_squares import fit_constants, relative_rms_error
 from gfid_moo.problems.definition import ProblemDefinition, ProblemFileError
 from gfid_moo.problems.pipeline import build_problem, problem_structure
 from gfid_moo.robots import load_robot

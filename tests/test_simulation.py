@@ -8,7 +8,7 @@ from gfid_moo.data.excitation import FourierPath, excitation_path, random_fourie
 from gfid_moo.data.joint_data import DataError
 from gfid_moo.data.simulation import NoiseModel, pid_gains, random_test_path, simulate_pid
 from gfid_moo.greybox.structure import load_structure
-from gfid_moo.identification.least_squares import fit_constants
+from gfid_moo.regression.least_squares import fit_constants
 from gfid_moo.robots import load_robot
 
 TABLE_1_CHECKED = ["D11", "D12", "D22", "D33", "D44", "D3", "f1", "f2", "f3", "f4", "D14", "D24"]

@@ -6,7 +6,7 @@ from gfid_moo.data.files import write_joint_data
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.fuzzy import TSKLayout, TSKPopulation
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel, Workspace
-from gfid_moo.identification.consequents import LeastSquaresFit
+from gfid_moo.regression.consequents import LeastSquaresFit
 from gfid_moo.greybox.model_file import load_model, save_model
 from gfid_moo.greybox.structure import GreyBoxStructure
 from gfid_moo.problems.definition import ProblemDefinition, ProblemFileError

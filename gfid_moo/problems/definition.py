@@ -15,9 +15,9 @@ from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.data.preparation import RESAMPLE_METHODS, LogOptions
 from gfid_moo.fuzzy.layout import MAX_MFS
 from gfid_moo.greybox.structure import DEFAULT_STRUCTURE, FRICTION_TERMS, RESIDUALS
-from gfid_moo.identification.backbone import DEFAULT_FOLDS, DEFAULT_GUARD, DEFAULT_TORQUE_FLOOR
-from gfid_moo.identification.reduction import DEFAULT_SN, DEFAULT_TOL
-from gfid_moo.identification.robust import ROBUST_LOSSES
+from gfid_moo.regression.backbone import DEFAULT_FOLDS, DEFAULT_GUARD, DEFAULT_TORQUE_FLOOR
+from gfid_moo.regression.reduction import DEFAULT_SN, DEFAULT_TOL
+from gfid_moo.regression.robust import ROBUST_LOSSES
 from gfid_moo.problems.greybox_fuzzy import (
     CONSEQUENT_MODES, ENCODINGS, ERROR_ESTIMATES, ERROR_MEASURES, JOINT_WEIGHTS, MUTATIONS, GreyBoxFuzzyProblem,
 )

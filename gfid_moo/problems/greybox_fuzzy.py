@@ -12,11 +12,11 @@ from threadpoolctl import threadpool_limits
 from gfid_moo.coding.gray import GrayCodec
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.fuzzy import TSKPopulation, decode, decode_premise
-from gfid_moo.identification.least_squares import joint_weights, relative_rms_error
+from gfid_moo.regression.least_squares import joint_weights, relative_rms_error
 from gfid_moo.greybox.fuzzy_model import (
     FuzzyGreyBoxLayout, FuzzyGreyBoxModel, Workspace, floats_per_individual, predict_population,
 )
-from gfid_moo.identification.consequents import LeastSquaresFit
+from gfid_moo.regression.consequents import LeastSquaresFit
 from gfid_moo.errors import UsageError
 
 CONSEQUENT_MODES = ("lsq", "evolve")

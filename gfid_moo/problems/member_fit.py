@@ -1,7 +1,7 @@
 """The front's members after the search: cross-validated, then fitted on all labelled data (beyond the paper).
 
 For a member's premise (its FLS structure) every constant and consequent is linear in the torque, so its
-normal equations are accumulated once per fold and joint (gfid_moo.identification.consistent.FoldGrams)
+normal equations are accumulated once per fold and joint (gfid_moo.regression.consistent.FoldGrams)
 and every leave-one-fold-out fit is a solve. On a rigid-body backbone fitted physically consistent, the
 member's fit is consistent too: every body's inertial parameters, the armatures, the friction and the
 member's FLS consequents in one fit regularised toward the URDF (the backbone's strength gamma).
@@ -13,11 +13,11 @@ import numpy as np
 
 from gfid_moo.data.joint_data import JointData
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel, Workspace
-from gfid_moo.identification.consequents import DesignMatrices, LeastSquaresFit
-from gfid_moo.identification.backbone import (
+from gfid_moo.regression.consequents import DesignMatrices, LeastSquaresFit
+from gfid_moo.regression.backbone import (
     CHUNK_SAMPLES, BackboneFit, Folds, structure_constants,
 )
-from gfid_moo.identification.consistent import (
+from gfid_moo.regression.consistent import (
     ConsistentPrior, FoldGrams, held_out_errors, solve_consistent,
 )
 from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem
@@ -119,7 +119,7 @@ class MemberFit:
         return fit
 
     def cross_validate(self, x) -> np.ndarray:
-        """(F,) held-out errors of the member (gfid_moo.identification.consistent.CrossValidation)."""
+        """(F,) held-out errors of the member (gfid_moo.regression.consistent.CrossValidation)."""
         return self.evaluate(x)[0][0]
 
     def evaluate(self, x) -> tuple[tuple | None, FuzzyGreyBoxModel]:

@@ -13,10 +13,10 @@ from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout
 from gfid_moo.greybox.regressor import regressor_blocks
 from gfid_moo.greybox.rigid_body import backbone_robot
 from gfid_moo.greybox.structure import GreyBoxStructure, StructureError, load_structure
-from gfid_moo.identification.backbone import BackboneFit, Folds, blocked_folds, fit_backbone, mark_unmeasured
-from gfid_moo.identification.least_squares import ConstantModel, fit_constants
-from gfid_moo.identification.reduction import ReductionResult, reduce_training_set
-from gfid_moo.identification.robust import with_robust_weights
+from gfid_moo.regression.backbone import BackboneFit, Folds, blocked_folds, fit_backbone, mark_unmeasured
+from gfid_moo.regression.least_squares import ConstantModel, fit_constants
+from gfid_moo.regression.reduction import ReductionResult, reduce_training_set
+from gfid_moo.regression.robust import with_robust_weights
 from gfid_moo.problems.definition import ProblemDefinition, ProblemFileError
 from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem
 from gfid_moo.problems.member_fit import MemberFit

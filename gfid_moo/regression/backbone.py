@@ -1,6 +1,6 @@
 """The rigid-body backbone fitted physically consistent: every body's inertial parameters (not only the
 base parameters), the armatures and the friction, regularised toward the URDF's values, the strength
-chosen by blocked cross-validation (gfid_moo.identification.consistent).
+chosen by blocked cross-validation (gfid_moo.regression.consistent).
 
 The priors: each body's inertial parameters from the URDF (the nearest real body where the URDF's is
 not one), the armatures as the backbone robot has them, friction and offsets 0. Their scales come from
@@ -20,12 +20,12 @@ from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.greybox.regressor import multipliers
 from gfid_moo.greybox.rigid_body import backbone_robot
 from gfid_moo.greybox.structure import GreyBoxStructure
-from gfid_moo.identification.consistent import (
+from gfid_moo.regression.consistent import (
     GAMMAS, ConsistentPrior, CrossValidation, Determination, FoldGrams, choose_gamma, determination,
     solve_consistent,
 )
-from gfid_moo.identification.least_squares import ConstantModel
-from gfid_moo.identification.least_squares import joint_weights as torque_weights
+from gfid_moo.regression.least_squares import ConstantModel
+from gfid_moo.regression.least_squares import joint_weights as torque_weights
 from gfid_moo.robots.inertia import N_INERTIAL, is_consistent, nearest_consistent, pseudo_inertia
 from gfid_moo.robots.regressor import rigid_body_column_names, rigid_body_parameters
 from gfid_moo.errors import UsageError

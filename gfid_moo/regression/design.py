@@ -9,8 +9,8 @@ import numpy as np
 from scipy.linalg import solve_triangular
 from threadpoolctl import threadpool_limits
 
-from gfid_moo.identification.least_squares import column_rms
-from gfid_moo.identification.reduction import check_blocks
+from gfid_moo.regression.least_squares import column_rms
+from gfid_moo.regression.reduction import check_blocks
 from gfid_moo.errors import UsageError
 
 DEFAULT_RIDGE = 1e-8

@@ -19,7 +19,7 @@ The criterion is computed from the Gram matrix, kappa = lambda_max / lambda_r of
 G = minA^T minA (kappa = cond^2); the reported ``cond_`` comes from an SVD of the stacked selection.
 ``method="exact"`` evaluates kappa for every candidate at every step. ``method="fast"`` evaluates it, with
 the same code and so to the same bits, only for candidates that rigorous lower bounds on kappa cannot
-exclude, and therefore selects the same blocks (gfid_moo.identification.reduction_scan).
+exclude, and therefore selects the same blocks (gfid_moo.regression.reduction_scan).
 """
 from __future__ import annotations
 
@@ -32,8 +32,8 @@ from typing import Sequence
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from gfid_moo.identification.least_squares import column_rms, condition_number, singular_values
-from gfid_moo.identification.reduction_scan import (  # noqa: F401 (RANK_RTOL, TIE_RTOL: part of the API)
+from gfid_moo.regression.least_squares import column_rms, condition_number, singular_values
+from gfid_moo.regression.reduction_scan import (  # noqa: F401 (RANK_RTOL, TIE_RTOL: part of the API)
     RANK_RTOL, TIE_RTOL, ExactScan, Scan, SplitScan, add_grams, block_spectra, rank_and_kappa,
 )
 from gfid_moo.errors import UsageError

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gfid_moo.identification.reduction_kernels import corrected_bounds, refine, stage1_bounds
+from gfid_moo.regression.reduction_kernels import corrected_bounds, refine, stage1_bounds
 
 RANK_RTOL = 1e-6
 """A singular value below RANK_RTOL * sigma_1 counts as zero (Gram eigenvalue below RANK_RTOL**2 * lambda_1)."""

@@ -23,7 +23,7 @@ from scipy.linalg import solve_triangular
 
 from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.greybox.rigid_body import independent_columns
-from gfid_moo.identification.least_squares import condition_number, triangular_factor
+from gfid_moo.regression.least_squares import condition_number, triangular_factor
 from gfid_moo.robots.regressor import (  # noqa: F401 (INERTIAL_NAMES: part of this module's API)
     INERTIAL_NAMES, rigid_body_column_names, rigid_body_parameters, rigid_body_regressor,
 )
