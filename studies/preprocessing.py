@@ -150,17 +150,16 @@ def main(argv=None) -> int:
     summary = {
         "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, python {platform.python_version()}",
         "n_samples": data.n_samples, "n_test_samples": test.n_samples, "seed": args.seed,
-        "simulate_seconds": round(simulate_seconds, 2),
         "reduction": {"n_selected": n_selected, "cond": reduction.cond_, "cond_unscaled": reduction.cond_unscaled_,
-                      "stop_reason": reduction.stop_reason_, "seconds": round(reduction.seconds_, 3),
-                      "kernel_warm_up_seconds": round(warm_up_seconds, 2),
-                      "sn": args.sn, "tol": args.tol},
-        "study_seconds": round(time.perf_counter() - started, 1),
+                      "stop_reason": reduction.stop_reason_, "sn": args.sn, "tol": args.tol},
     }
+    seconds = {"simulate": round(simulate_seconds, 2), "reduction": round(reduction.seconds_, 3),
+               "kernel_warm_up": round(warm_up_seconds, 2), "study": round(time.perf_counter() - started, 1)}
     write_text_atomic(args.out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    write_text_atomic(args.out / "last_invocation.json", json.dumps({"seconds": seconds}, indent=2) + "\n")
     print(table.to_string(float_format=lambda v: f"{v:.5g}"))
     print(errors.to_string(float_format=lambda v: f"{v:.3g}"))
-    print(json.dumps(summary, indent=2))
+    print(json.dumps({**summary, "seconds": seconds}, indent=2))
     return 0
 
 

@@ -1,4 +1,5 @@
 """Comparison studies: study files, hypervolume, statistics, resume after a kill, serial == Dask."""
+import json
 import os
 import signal
 import subprocess
@@ -193,6 +194,19 @@ def test_run_files_of_other_settings_stop_the_study(tmp_path):
     other = load_study(write_study(tmp_path, ZDT_STUDY.format(seeds=1, n_evals=200)))
     with pytest.raises(RunConflictError, match="n_evals 100 != 200"):
         scan_runs(other, tmp_path)
+
+
+def test_a_resumed_study_rewrites_no_result_file_and_reports_the_invocation_apart(tmp_path):
+    from gfid_moo.cli import main
+
+    path = write_study(tmp_path, ZDT_STUDY.format(seeds=1, n_evals=100))
+    out = tmp_path / "out"
+    assert main(["study", str(path), "--scheduler", "serial", "--out", str(out)]) == 0
+    first = {f: f.read_bytes() for f in out.rglob("*") if f.is_file() and f.suffix in (".json", ".csv", ".md")}
+    assert main(["study", str(path), "--scheduler", "serial", "--out", str(out)]) == 0
+    changed = [f.name for f, data in first.items() if f.read_bytes() != data]
+    assert changed == ["last_invocation.json"]
+    assert json.loads((out / "last_invocation.json").read_text())["n_kept"] == 2
 
 
 def test_run_files_of_another_results_version_are_redone(tmp_path, monkeypatch):

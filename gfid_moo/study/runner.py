@@ -29,6 +29,7 @@ from gfid_moo.study.run_file import (  # noqa: F401 (read_run, RunFileError: par
 )
 from gfid_moo.errors import GfidMooError
 
+LAST_INVOCATION = "last_invocation.json"  # what one invocation did and how long it took
 PREVIEW_S = 3.0  # seconds of the test path whose torques a run file keeps for the figures
 
 
@@ -334,12 +335,15 @@ def run_and_report(study: StudyDefinition, out, scheduler: str = "local", progre
     write_figures(analysis, out)
     run_seconds = analysis.runs["seconds"].sum() if len(analysis.runs) else 0.0
     write_json_atomic(Path(out) / "study.json", {
-        "label": study.label, "source": study.source, "problems": {p.key: p.source for p in study.problems},
+        "label": study.label, "source": study.source,
+        "problems": {p.key: p.source if p.is_pymoo else os.path.relpath(p.source) for p in study.problems},
         "algorithms": list(study.algorithms), "seeds": list(study.seeds), "n_evals": study.n_evals,
-        "pop_size": study.pop_size, "rel_tol": study.rel_tol, "scheduler": scheduler, "n_runs": run.total,
-        "n_kept": len(run.kept), "n_ran": len(run.ran), "failed": run.failed, "missing": analysis.missing,
-        "wall_seconds_this_invocation": round(run.seconds, 2), "sum_run_seconds": round(float(run_seconds), 2),
+        "pop_size": study.pop_size, "rel_tol": study.rel_tol, "n_runs": run.total, "failed": run.failed,
+        "missing": analysis.missing, "sum_run_seconds": round(float(run_seconds), 2),
         "machine": f"{platform.machine()}, {os.cpu_count()} cpus, python {platform.python_version()}",
+    })
+    write_json_atomic(Path(out) / LAST_INVOCATION, {  # not committed: it changes with every invocation
+        "scheduler": scheduler, "n_kept": len(run.kept), "n_ran": len(run.ran), "wall_seconds": round(run.seconds, 2),
     })
     return run
 
