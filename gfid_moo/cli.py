@@ -17,6 +17,7 @@ from gfid_moo.paper import PAPER_TABLE_1
 from gfid_moo.robots.robot import DEFAULT_FRICTION_EPS, DEFAULT_STRIBECK_VELOCITY
 from gfid_moo.search.settings import SearchSettings
 from gfid_moo.errors import GfidMooError, UsageError
+from gfid_moo.data.budget import peak_memory_mib
 from gfid_moo.progress import Progress
 
 def _structure_for(args, n_joints: int):
@@ -339,13 +340,6 @@ def cmd_reduce(args) -> int:
         print(f"{data.n_samples} -> {summary['n_selected']} samples, cond {result.cond_:.4g} "
               f"(stopped: {result.stop_reason_}), {result.seconds_:.2f} s" + (f", written to {args.out}" if args.out else ""))
     return 0
-
-
-def peak_memory_mib() -> float:
-    """Peak resident memory of this process so far [MiB] (Linux ru_maxrss is in KiB)."""
-    import resource
-
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def cmd_identify(args) -> int:

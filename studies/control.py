@@ -24,7 +24,6 @@ import argparse
 import hashlib
 import json
 import platform
-import subprocess
 import sys
 import time
 from dataclasses import replace
@@ -121,7 +120,7 @@ def rows(name: str, report: dict, noise: str) -> list[dict]:
 
 
 def main(argv=None) -> int:
-    from gfid_moo.study.script import study_parser
+    from gfid_moo.study.script import CaseProgress, run_case_process, study_parser
 
     parser = study_parser(__doc__, ROOT / "results" / "control")
     parser.add_argument("--case", default=None, help=argparse.SUPPRESS)  # identify one case, in this process
@@ -133,18 +132,15 @@ def main(argv=None) -> int:
         identify_case(args.case, args.evals, args.out / "runs" / args.case)
         return 0
     start = time.perf_counter()
-    cases = {}
-    for i, name in enumerate(CASES):
-        case_file = args.out / "runs" / name / "case.json"
-        if args.fresh or not (case_file.exists()
-                              and json.loads(case_file.read_text())["settings"] == settings(name, args.evals)):
-            print(f"[{time.strftime('%H:%M:%S')}] {i + 1}/{len(CASES)} identify {name}", file=sys.stderr, flush=True)
-            done = subprocess.run([sys.executable, __file__, "--case", name, "--out", str(args.out),
-                                   "--evals", str(args.evals)])
-            if done.returncode != 0:
-                print(f"control: identification of {name} failed (status {done.returncode})", file=sys.stderr)
-                return 1
-        cases[name] = json.loads(case_file.read_text())
+    case_files = {name: args.out / "runs" / name / "case.json" for name in CASES}
+    todo = [name for name, case_file in case_files.items() if args.fresh or not (
+        case_file.exists() and json.loads(case_file.read_text())["settings"] == settings(name, args.evals))]
+    progress = CaseProgress("control: identify", len(todo))
+    for i, name in enumerate(todo):
+        progress.start(i + 1, name)
+        if not run_case_process(__file__, name, ["--out", str(args.out), "--evals", str(args.evals)]):
+            return 1
+    cases = {name: json.loads(case_file.read_text()) for name, case_file in case_files.items()}
     chosen = chosen_cases(cases)
     table, ratio_rows = [], []
     summary = {"path": {"kind": "test", "seed": PATH_SEED, "duration_s": DURATION_S}, "control_rate_hz": 1000.0,

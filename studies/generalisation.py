@@ -22,8 +22,6 @@ import argparse
 import hashlib
 import json
 import platform
-import resource
-import subprocess
 import sys
 import time
 from dataclasses import replace
@@ -69,6 +67,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
     """Build, identify and score one case (in this process)."""
     from threadpoolctl import threadpool_limits
 
+    from gfid_moo.data.budget import peak_memory_mib
     from gfid_moo.regression.base_parameters import fit_base_parameters
     from gfid_moo.search.identify import Heartbeat, identify, member_errors
     from gfid_moo.search.settings import SearchSettings
@@ -96,7 +95,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
                     len(built.reduction.selected_), "fit": built.fit_set.n_samples, "final": built.final.n_samples,
                     "test": test.n_samples},
         "max_columns": problem.max_columns, "seconds": round(time.perf_counter() - start, 1),
-        "peak_memory_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        "peak_memory_mib": round(peak_memory_mib(), 1),
     }
 
 
@@ -146,6 +145,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.study.analysis import write_frame
+    from gfid_moo.study.script import CaseProgress, run_case_process
 
     family = cases()
     runs_dir = args.out / "runs"
@@ -157,16 +157,13 @@ def main(argv=None) -> int:
     unknown = [n for n in names if n not in family]
     if unknown:
         parser.error(f"unknown cases {unknown}; known: {list(family)}")
-    for i, name in enumerate(names):
-        path = runs_dir / f"{name}.json"
-        if not args.fresh and path.exists() and json.loads(path.read_text())["settings"] == settings(family[name],
-                                                                                                    args.evals):
-            continue
-        print(f"[{time.strftime('%H:%M:%S')}] {i + 1}/{len(names)} {name}", file=sys.stderr, flush=True)
-        done = subprocess.run([sys.executable, __file__, "--case", name, "--out", str(args.out),
-                               "--evals", str(args.evals)])
-        if done.returncode != 0:
-            print(f"generalisation: case {name} failed (status {done.returncode})", file=sys.stderr)
+    todo = [name for name in names if args.fresh or not (runs_dir / f"{name}.json").exists()
+            or json.loads((runs_dir / f"{name}.json").read_text())["settings"] != settings(family[name], args.evals)]
+    print(f"generalisation: {len(names) - len(todo)} cases kept, {len(todo)} to run", file=sys.stderr, flush=True)
+    progress = CaseProgress("generalisation", len(todo))
+    for i, name in enumerate(todo):
+        progress.start(i + 1, name)
+        if not run_case_process(__file__, name, ["--out", str(args.out), "--evals", str(args.evals)]):
             return 1
     runs = [json.loads((runs_dir / f"{n}.json").read_text()) for n in family if (runs_dir / f"{n}.json").exists()]
     frame = table(runs)

@@ -17,7 +17,6 @@ and the consistent fit on the training files with that file. Writes kinova_gen3.
 from __future__ import annotations
 
 import platform
-import resource
 import sys
 import time
 from dataclasses import replace
@@ -44,6 +43,7 @@ def definition():
 
 
 def run(evals: int) -> dict:
+    from gfid_moo.data.budget import peak_memory_mib
     from gfid_moo.greybox.mass_matrix import check_mass_matrix
     from gfid_moo.greybox.model_file import constant_model
     from gfid_moo.greybox.structure import load_structure
@@ -91,7 +91,7 @@ def run(evals: int) -> dict:
             "chosen": {"fls": result.model.fls_names, "chosen_on": result.chosen_on, "fallback": result.fallback},
             "backbone": built.backbone.report(), "errors": errors, "mass_matrix": checks,
             "seconds": {k: round(v, 1) for k, v in seconds.items()},
-            "peak_memory_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+            "peak_memory_mib": round(peak_memory_mib(), 1),
             "figure": {"joints": [j for j, m in enumerate(measured) if m],
                        "t_s": {name: (t.t_s - t.t_s[0]).round(4).tolist() for name, t in tests.items()},
                        "measured": {name: t.tau.round(4).tolist() for name, t in tests.items()},

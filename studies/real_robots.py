@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import json
 import platform
-import resource
 import sys
 import tempfile
 import time
@@ -77,6 +76,7 @@ def percent(predicted, measured) -> list[float]:
 def run_arm(case: str, evals: int, folder: Path) -> dict:
     from threadpoolctl import threadpool_limits
 
+    from gfid_moo.data.budget import peak_memory_mib
     from gfid_moo.data.files import write_joint_data
     from gfid_moo.data.excitation import excitation_path
     from gfid_moo.data.simulation import NoiseModel, simulate_log
@@ -146,7 +146,7 @@ def run_arm(case: str, evals: int, folder: Path) -> dict:
             "log": {"rows": int(len(log.t_s)), "stale_rows_dropped": data.meta.get("stale_rows_dropped"),
                     "training_samples": data.n_samples, "test_samples": test.n_samples},
             "models": models, "notes": notes, "fronts": fronts, "seconds": {k: round(v, 1) for k, v in seconds.items()},
-            "peak_memory_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
+            "peak_memory_mib": round(peak_memory_mib(), 1)}
 
 
 def table(run: dict) -> pd.DataFrame:

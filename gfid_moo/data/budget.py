@@ -32,3 +32,8 @@ def check_memory(n_bytes: float, request: str, error=UsageError) -> None:
     if n_bytes > budget:
         raise error(f"{request} needs about {n_bytes / GIB:.3g} GiB, beyond the memory budget of {budget / GIB:.3g} "
                     f"GiB ({BUDGET_FRACTION:.0%} of the machine's memory or of its ulimit)")
+
+
+def peak_memory_mib() -> float:
+    """Peak resident memory of this process so far [MiB] (Linux ru_maxrss is in KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
