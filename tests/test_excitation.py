@@ -122,7 +122,7 @@ def test_the_problem_runs_under_plain_nsga2_and_its_torques_are_rnea():
     assert result.pop.get("F").shape == (12, 4) and result.pop.get("G").shape == (12, 5)
     q, dq, ddq = (v[0] for v in problem.motion(result.pop.get("X")[:1]))
     tau = rigid_body_regressor(problem.robot, q, dq, ddq) @ rigid_body_parameters(problem.robot)
-    assert np.allclose(tau + problem.robot.friction * dq, problem.robot.true_torque(q, dq, ddq), atol=1e-9)
+    assert np.allclose(tau + problem.robot.viscous * dq, problem.robot.true_torque(q, dq, ddq), atol=1e-9)
 
 
 def test_the_check_refuses_a_trajectory_over_the_limits():

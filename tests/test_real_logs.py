@@ -395,7 +395,7 @@ def test_the_test_path_torques_include_the_nonlinear_friction(scara):
 
 def test_zero_nonlinear_friction_is_the_viscous_robot_bit_for_bit(scara):
     same = dataclasses.replace(scara, coulomb=0.0, stribeck=0.0)
-    assert not same.has_nonlinear_friction and np.array_equal(same.friction, scara.friction)
+    assert not same.has_nonlinear_friction and np.array_equal(same.viscous, scara.viscous)
     for name in ("q", "tau", "ddq"):
         np.testing.assert_array_equal(getattr(simulate_pid(same, 300, seed=5), name),
                                       getattr(simulate_pid(scara, 300, seed=5), name))

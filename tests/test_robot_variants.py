@@ -37,7 +37,7 @@ def test_default_scara_parameters_reproduce_the_module_constants_bit_for_bit(rng
         assert np.array_equal(pin.computeGeneralizedGravity(new, new.createData(), q),
                               pin.computeGeneralizedGravity(old, old.createData(), q))
     robot = scara_module.scara()
-    assert robot.name == "scara" and np.array_equal(robot.friction, scara_module.FRICTION)
+    assert robot.name == "scara" and np.array_equal(robot.viscous, scara_module.VISCOUS)
     assert scara_module.closed_form_constants(0.4) == scara_module.closed_form_constants(0.4, ScaraParameters())
 
 
@@ -122,9 +122,9 @@ def test_a_random_robot_name_gives_the_same_robot_twice(name, rng):
     assert first.name == second.name == name.replace(":", "_")
     for q in rng.uniform(first.q_lower, first.q_upper, (3, first.n_joints)):
         assert np.array_equal(first.mass_matrix(q), second.mass_matrix(q))
-    assert np.array_equal(first.friction, second.friction)
+    assert np.array_equal(first.viscous, second.viscous)
     nominal = load_robot(name.split(":")[0].removeprefix("random_"))
-    assert not np.array_equal(first.friction, nominal.friction)
+    assert not np.array_equal(first.viscous, nominal.viscous)
 
 
 def test_vertical_arm_loads_by_name():
@@ -147,7 +147,7 @@ def test_an_unknown_built_name_lists_the_known_robots(name):
 
 def test_built_robots_refuse_friction_and_armature():
     with pytest.raises(RobotError, match="fixed"):
-        load_robot("random_vertical_arm:1", friction=[1.0, 1.0])
+        load_robot("random_vertical_arm:1", viscous=[1.0, 1.0])
 
 
 def test_pid_tracks_the_vertical_arm_well_below_the_path_amplitude():

@@ -5,7 +5,7 @@ from hypothesis import given, settings, strategies as st
 
 from gfid_moo.robots import ROBOT_NAMES, Robot, RobotError, load_robot
 from gfid_moo.robots import scara as scara_module
-from gfid_moo.robots.urdf import ARMATURE_FRACTION, FRICTION_RATE_PER_S, mean_joint_inertia
+from gfid_moo.robots.urdf import ARMATURE_FRACTION, VISCOUS_RATE_PER_S, mean_joint_inertia
 
 EXPECTED_JOINTS = {"scara": 4, "ur5": 6, "panda": 7, "double_pendulum": 2, "asr_twodof": 2}
 
@@ -44,7 +44,7 @@ def test_scara_true_torque_is_inertia_coriolis_gravity_and_friction(scara, rng):
         m = pin.crba(model, data, q[k])
         c = pin.computeCoriolisMatrix(model, data, q[k], dq[k])
         g = pin.computeGeneralizedGravity(model, data, q[k])
-        np.testing.assert_allclose(m @ ddq[k] + c @ dq[k] + g + scara.friction * dq[k], tau[k], atol=1e-10)
+        np.testing.assert_allclose(m @ ddq[k] + c @ dq[k] + g + scara.viscous * dq[k], tau[k], atol=1e-10)
 
 
 def test_scara_inertia_includes_the_reflected_rotor_inertias(scara, rng):
@@ -84,7 +84,7 @@ def test_every_named_robot_loads_with_nq_equal_nv(name):
     assert np.all(robot.q_lower < robot.q_upper) and np.all(robot.dq_max > 0)
     revolute = ~robot.prismatic
     assert np.all(robot.q_upper[revolute] <= np.pi + 1e-12) and np.all(robot.q_lower[revolute] >= -np.pi - 1e-12)
-    assert np.all(robot.armature > 0) and np.all(robot.friction > 0)
+    assert np.all(robot.armature > 0) and np.all(robot.viscous > 0)
 
 
 def test_panda_locks_both_fingers():
@@ -98,14 +98,14 @@ def test_urdf_robots_get_the_documented_default_armature_and_friction():
     bare.armature = np.zeros(robot.n_joints)
     mean_h = mean_joint_inertia(bare, robot.q_lower, robot.q_upper)
     np.testing.assert_allclose(robot.armature, ARMATURE_FRACTION * mean_h)
-    np.testing.assert_allclose(robot.friction, FRICTION_RATE_PER_S * (mean_h + robot.armature))
+    np.testing.assert_allclose(robot.viscous, VISCOUS_RATE_PER_S * (mean_h + robot.armature))
 
 
 def test_true_torque_of_a_urdf_robot_is_rnea_plus_friction(rng):
     robot = load_robot("ur5")
     q, dq, ddq = random_states(robot, rng, 3)
     data = robot.model.createData()
-    expected = [pin.rnea(robot.model, data, q[k], dq[k], ddq[k]) + robot.friction * dq[k] for k in range(3)]
+    expected = [pin.rnea(robot.model, data, q[k], dq[k], ddq[k]) + robot.viscous * dq[k] for k in range(3)]
     np.testing.assert_allclose(robot.true_torque(q, dq, ddq), expected, atol=1e-10)
 
 
@@ -113,10 +113,10 @@ def test_a_user_urdf_loads_with_its_limits(tmp_path):
     path = tmp_path / "arm.urdf"
     path.write_text(SIMPLE_URDF.format(name="arm", kind="revolute",
                                        limit='<limit lower="-1" upper="2" velocity="1.5" effort="10"/>'))
-    robot = load_robot(path, friction=[0.7])
+    robot = load_robot(path, viscous=[0.7])
     assert robot.name == "arm" and robot.n_joints == 1
     np.testing.assert_allclose([robot.q_lower[0], robot.q_upper[0], robot.dq_max[0]], [-1, 2, 1.5])
-    assert robot.friction[0] == 0.7 and robot.armature[0] > 0
+    assert robot.viscous[0] == 0.7 and robot.armature[0] > 0
 
 
 def test_a_missing_urdf_is_named_in_the_error(tmp_path):
@@ -139,7 +139,7 @@ def test_an_unknown_name_lists_the_known_robots():
 
 def test_robot_rejects_inconsistent_arrays():
     model = scara_module.scara_model()
-    with pytest.raises(RobotError, match=r"friction must have shape \(4,\)"):
+    with pytest.raises(RobotError, match=r"viscous must have shape \(4,\)"):
         Robot("bad", model, np.ones(3), -np.ones(4), np.ones(4), np.ones(4))
     with pytest.raises(RobotError, match="q_lower < q_upper"):
         Robot("bad", model, np.ones(4), np.ones(4), np.ones(4), np.ones(4))
@@ -149,4 +149,4 @@ def test_robot_rejects_inconsistent_arrays():
 
 def test_robot_arrays_are_read_only(scara):
     with pytest.raises(ValueError):
-        scara.friction[0] = 1.0
+        scara.viscous[0] = 1.0

@@ -71,10 +71,10 @@ def run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarray
     if feedforward is not None:
         c_all = c_all + feedforward
     k_state = np.hstack([np.diag(kp + ki_h), np.diag(kd), np.diag(ki_h)])
-    k_net = k_state + np.hstack([np.zeros((p, p)), np.diag(robot.friction), np.zeros((p, p))])
+    k_net = k_state + np.hstack([np.zeros((p, p)), np.diag(robot.viscous), np.zeros((p, p))])
     half = np.full(p, 0.5 * h_s)
     step = np.full(p, h_s)
-    friction_half = robot.friction * half
+    friction_half = robot.viscous * half
     nonlinear = robot.has_nonlinear_friction
     friction_of = robot.nonlinear_friction
 

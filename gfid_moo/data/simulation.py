@@ -220,7 +220,7 @@ def _meta(robot: Robot, seed, run: _Run, control_rate_hz, bandwidth_rad_s, track
     }
     if robot.has_nonlinear_friction:
         meta["friction"] = {name: getattr(robot, name).tolist()
-                            for name in ("friction", "coulomb", "stribeck", "stribeck_velocity", "friction_eps")}
+                            for name in ("viscous", "coulomb", "stribeck", "stribeck_velocity", "friction_eps")}
     return meta
 
 
@@ -317,7 +317,7 @@ def _sample_between_steps(robot: Robot, q_all, dq_all, held, t_s, h_s: float, n_
     step = np.minimum(np.floor(position).astype(int), len(q_all) - 1)
     s_all = (position - step) * h_s
     q_out, dq_out = np.empty((len(t_s), robot.n_joints)), np.empty((len(t_s), robot.n_joints))
-    friction = robot.friction
+    friction = robot.viscous
 
     def net(u, dq):
         torque = u - friction * dq

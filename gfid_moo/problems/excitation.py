@@ -239,7 +239,7 @@ class ExcitationProblem(Problem):
         n_ind, k, p = q.shape
         flat = [v.reshape(n_ind * k, p) for v in (q, dq, ddq)]
         y_full = rigid_body_regressor(self.robot, *flat)
-        tau = (y_full @ self.parameters + self.robot.friction * flat[1]).reshape(n_ind, k, p)
+        tau = (y_full @ self.parameters + self.robot.viscous * flat[1]).reshape(n_ind, k, p)
         if self.robot.has_nonlinear_friction:
             tau = tau + self.robot.nonlinear_friction(dq)
         w = structure_regressor(self.structure, y_full, flat[1]).reshape(n_ind, k, p, -1)

@@ -58,7 +58,7 @@ def _joint_scales(spec: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     robot = backbone_robot(spec)
     q, dq, ddq = random_states(robot)
-    tau = robot.true_torque(q, dq, ddq) - robot.friction * dq
+    tau = robot.true_torque(q, dq, ddq) - robot.viscous * dq
     mean_h = np.mean([np.diag(robot.mass_matrix(qk)) for qk in q[:64]], axis=0)
     return mean_h, np.sqrt(np.mean(tau**2, axis=0)), np.asarray(robot.dq_max, dtype=float)
 
@@ -111,7 +111,7 @@ def urdf_torque(structure: GreyBoxStructure, data: JointData) -> np.ndarray:
     out = np.empty_like(data.q)
     for start in range(0, data.n_samples, CHUNK_SAMPLES):
         rows = slice(start, start + CHUNK_SAMPLES)
-        out[rows] = robot.true_torque(data.q[rows], data.dq[rows], data.ddq[rows]) - robot.friction * data.dq[rows]
+        out[rows] = robot.true_torque(data.q[rows], data.dq[rows], data.ddq[rows]) - robot.viscous * data.dq[rows]
     if robot.has_nonlinear_friction:
         out -= robot.nonlinear_friction(data.dq)
     return out

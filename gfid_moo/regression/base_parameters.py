@@ -41,7 +41,7 @@ def column_names(robot: Robot) -> list[str]:
 
 def true_parameters(robot: Robot) -> np.ndarray:
     """The full parameter vector theta of the robot's own model (same order as column_names)."""
-    return np.concatenate([rigid_body_parameters(robot), robot.friction])
+    return np.concatenate([rigid_body_parameters(robot), robot.viscous])
 
 
 def full_regressor(robot: Robot, q, dq, ddq) -> np.ndarray:

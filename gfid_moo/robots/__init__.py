@@ -38,7 +38,7 @@ def _built_robot(name: str) -> Robot | None:
     return build(drawn, name=f"{kind}_{int(seed)}")
 
 
-def load_robot(name_or_path, *, friction=None, armature=None) -> Robot:
+def load_robot(name_or_path, *, viscous=None, armature=None) -> Robot:
     """A robot by name (ROBOT_NAMES, BUILT_NAMES) or from a .urdf file.
 
     "scara" is the paper's RRPR SCARA (gfid_moo.robots.scara), "vertical_arm" a 2-link arm
@@ -46,25 +46,25 @@ def load_robot(name_or_path, *, friction=None, armature=None) -> Robot:
     "random_vertical_arm:SEED" draw their parameters with spread DRAWN_SPREAD from
     np.random.default_rng(SEED) (named e.g. "random_scara_3"). "ur5", "panda" (fingers
     locked, 7 dof), "double_pendulum" and "asr_twodof" come from example-robot-data.
-    URDF robots get the default armature, friction and ranges of gfid_moo.robots.urdf
-    unless `friction` / `armature` (p,) are given.
+    URDF robots get the default armature, viscous friction and ranges of gfid_moo.robots.urdf
+    unless `viscous` / `armature` (p,) are given.
     """
     if isinstance(name_or_path, str):
         robot = _built_robot(name_or_path)
         if robot is not None:
-            if friction is not None or armature is not None:
-                raise RobotError(f"the friction and armature of {name_or_path!r} are fixed by its parameters "
+            if viscous is not None or armature is not None:
+                raise RobotError(f"the viscous friction and armature of {name_or_path!r} are fixed by its parameters "
                                  "(gfid_moo.robots.scara, gfid_moo.robots.vertical_arm)")
             return robot
         if name_or_path in EXAMPLE_ROBOTS:
-            return example_robot(name_or_path, friction=friction, armature=armature)
+            return example_robot(name_or_path, viscous=viscous, armature=armature)
     if not isinstance(name_or_path, (str, Path)):
         raise TypeError(f"load_robot takes a robot name or a URDF path, got {type(name_or_path).__name__}")
     path = Path(name_or_path)
     if path.suffix.lower() != ".urdf" and not path.exists():
         raise RobotError(f"unknown robot {str(name_or_path)!r}: use one of {list(ROBOT_NAMES + BUILT_NAMES)} "
                          "or a path to a .urdf file")
-    return robot_from_urdf(path, friction=friction, armature=armature)
+    return robot_from_urdf(path, viscous=viscous, armature=armature)
 
 
 def robot_identity(name_or_path) -> tuple[str, str] | None:

@@ -45,7 +45,7 @@ class Robot:
     name      label used in data sources and metadata
     model     pin.Model; `model.armature` holds the reflected rotor inertias
               [kg m^2 | kg] and is used by rnea/crba/aba
-    friction  (p,) viscous coefficients f_i of eq. (1) [N m s/rad | N s/m];
+    viscous   (p,) viscous friction coefficients f_i of eq. (1) [N m s/rad | N s/m];
               Pinocchio ignores model.damping/friction, so they live here
     q_lower, q_upper  (p,) joint range a path may use [rad | m]
     dq_max    (p,) speed limit a path may use [rad/s | m/s]
@@ -58,14 +58,14 @@ class Robot:
               (tau_s - tau_c) exp(-(dq / stribeck_velocity)^2) tanh(dq / friction_eps)
     stribeck_velocity, friction_eps  (p,) v_s and eps [rad/s | m/s], > 0
 
-    The torque of eq. (1) is tau = rnea(q, dq, ddq) + friction * dq (+ the nonlinear friction
-    when coulomb or stribeck is non-zero; both are zero by default, and `friction` stays the
+    The torque of eq. (1) is tau = rnea(q, dq, ddq) + viscous * dq (+ the nonlinear friction
+    when coulomb or stribeck is non-zero; both are zero by default, and `viscous` stays the
     viscous part alone).
     """
 
     name: str
     model: pin.Model
-    friction: np.ndarray
+    viscous: np.ndarray
     q_lower: np.ndarray
     q_upper: np.ndarray
     dq_max: np.ndarray
@@ -86,10 +86,10 @@ class Robot:
             raise RobotError(f"robot {self.name!r}: the model has no joints")
         object.__setattr__(self, "_joint_map", JointMap.of(model))
         p = model.nv
-        for name in ("friction", "q_lower", "q_upper", "dq_max"):
+        for name in ("viscous", "q_lower", "q_upper", "dq_max"):
             object.__setattr__(self, name, _vector(name, getattr(self, name), p, self.name))
-        if np.any(self.friction < 0):
-            raise RobotError(f"robot {self.name!r}: friction must be >= 0, got {self.friction}")
+        if np.any(self.viscous < 0):
+            raise RobotError(f"robot {self.name!r}: viscous friction must be >= 0, got {self.viscous}")
         for name, positive in (("coulomb", False), ("stribeck", False), ("stribeck_velocity", True),
                                ("friction_eps", True)):
             value = _vector(name, getattr(self, name), p, self.name)
@@ -165,14 +165,14 @@ class Robot:
         return arrays
 
     def true_torque(self, q, dq, ddq) -> np.ndarray:
-        """(K, p) torques of eq. (1): rnea (armature included) + friction * dq [+ nonlinear friction] [N m | N]."""
+        """(K, p) torques of eq. (1): rnea (armature included) + viscous * dq [+ nonlinear friction] [N m | N]."""
         q, dq, ddq = self._states(np.atleast_2d(q), np.atleast_2d(dq), np.atleast_2d(ddq))
         data = self.model.createData()
         tau = np.empty_like(q)
         configuration = self.configuration(q)
         for k in range(len(q)):
             tau[k] = pin.rnea(self.model, data, configuration[k], dq[k], ddq[k])
-        tau = tau + self.friction * dq
+        tau = tau + self.viscous * dq
         return tau + self.nonlinear_friction(dq) if self.has_nonlinear_friction else tau
 
     def mass_matrix(self, q) -> np.ndarray:
@@ -184,7 +184,7 @@ class Robot:
         """(K, p) accelerations for motor torques tau (friction subtracted), by aba."""
         q, dq, tau = self._states(np.atleast_2d(q), np.atleast_2d(dq), np.atleast_2d(tau))
         data = self.model.createData()
-        net = tau - self.friction * dq
+        net = tau - self.viscous * dq
         if self.has_nonlinear_friction:
             net = net - self.nonlinear_friction(dq)
         configuration = self.configuration(q)

@@ -61,14 +61,14 @@ IZZ_KG_M2 = (0.070, 0.030, 0.0015, 0.0040)
 # Ixx, Iyy of each body about its centre of mass (no effect on an all-vertical-axis SCARA)
 IXX_IYY_KG_M2 = ((0.010, 0.060), (0.006, 0.030), (0.010, 0.010), (0.003, 0.003))
 ARMATURE = (2.2425, 0.7006, 123.40, 0.405)
-FRICTION = (14.5, 13.8, 3949.0, 13.4)
+VISCOUS = (14.5, 13.8, 3949.0, 13.4)
 Q_LOWER = (-2.5, -2.6, 0.0, -np.pi)
 Q_UPPER = (2.5, 2.6, 0.2, np.pi)
 DQ_MAX = (3.0, 4.0, 0.5, 6.0)
 PATH_PARITY = ("even", "even", "odd", "odd")  # arm joints vs quill and tool (excitation.py)
 # what ScaraParameters.drawn scales; ranges, speed limits and parities stay
 DRAWN_FIELDS = ("link_lengths_m", "masses_kg", "com_along_link_m", "izz_kg_m2", "ixx_iyy_kg_m2", "armature",
-                "friction")
+                "viscous")
 
 
 def scaled_fields(nominal, names, rng: np.random.Generator, spread: float) -> dict[str, np.ndarray]:
@@ -115,7 +115,7 @@ class ScaraParameters:
     izz_kg_m2: tuple = IZZ_KG_M2
     ixx_iyy_kg_m2: tuple = IXX_IYY_KG_M2
     armature: tuple = ARMATURE  # [kg m^2 | kg]
-    friction: tuple = FRICTION  # [N m s/rad | N s/m]
+    viscous: tuple = VISCOUS  # [N m s/rad | N s/m]
     q_lower: tuple = Q_LOWER  # [rad | m]
     q_upper: tuple = Q_UPPER
     dq_max: tuple = DQ_MAX  # [rad/s | m/s]
@@ -123,7 +123,7 @@ class ScaraParameters:
 
     def __post_init__(self):
         check_fields(self, {"link_lengths_m": (2,), "masses_kg": (4,), "com_along_link_m": (4,), "izz_kg_m2": (4,),
-                            "ixx_iyy_kg_m2": (4, 2), "armature": (4,), "friction": (4,), "q_lower": (4,),
+                            "ixx_iyy_kg_m2": (4, 2), "armature": (4,), "viscous": (4,), "q_lower": (4,),
                             "q_upper": (4,), "dq_max": (4,)}, nonnegative=DRAWN_FIELDS)
         object.__setattr__(self, "path_parity", tuple(self.path_parity))
         if min(self.link_lengths_m) <= 0 or min(self.masses_kg) <= 0:
@@ -173,7 +173,7 @@ def scara_model(params: ScaraParameters | None = None) -> pin.Model:
 def scara(params: ScaraParameters | None = None, name: str = "scara") -> Robot:
     """The paper's SCARA (section 6), or the one of `params`, as a Robot called `name`."""
     params = ScaraParameters() if params is None else params
-    return Robot(name, scara_model(params), np.array(params.friction), np.array(params.q_lower),
+    return Robot(name, scara_model(params), np.array(params.viscous), np.array(params.q_lower),
                  np.array(params.q_upper), np.array(params.dq_max), params.path_parity)
 
 
@@ -184,7 +184,7 @@ def closed_form_constants(mean_cos_q2: float, params: ScaraParameters | None = N
     l1, l2 = params.link_lengths_m
     lc1, lc2 = params.com_along_link_m[:2]
     izz1, izz2, izz3, izz4 = params.izz_kg_m2
-    armature, friction = params.armature, params.friction
+    armature, viscous = params.armature, params.viscous
     m34 = m3 + m4
     beta = l1 * (m2 * lc2 + m34 * l2)
     k1 = izz1 + m1 * lc1**2 + (m2 + m34) * l1**2
@@ -193,5 +193,5 @@ def closed_form_constants(mean_cos_q2: float, params: ScaraParameters | None = N
         "D11": k1 + k2 + armature[0] + 2 * beta * mean_cos_q2, "D12": k2 + beta * mean_cos_q2,
         "D14": izz4, "D22": k2 + armature[1], "D24": izz4, "D33": m34 + armature[2],
         "D44": izz4 + armature[3], "D3": m34 * GRAVITY_M_S2,
-        "f1": friction[0], "f2": friction[1], "f3": friction[2], "f4": friction[3],
+        "f1": viscous[0], "f2": viscous[1], "f3": viscous[2], "f4": viscous[3],
     }

@@ -7,11 +7,11 @@ active environment and loaded with `pin.buildModelFromUrdf` (fixed base).
 URDFs carry no rotor inertia and Pinocchio ignores <dynamics damping>, so
 every URDF robot gets, unless given explicitly (documented defaults):
 - armature_j = ARMATURE_FRACTION * m_j and
-- friction_j = FRICTION_RATE_PER_S * (m_j + armature_j),
+- viscous_j = VISCOUS_RATE_PER_S * (m_j + armature_j),
   with m_j the mean of H_jj(q) over DEFAULT_SAMPLES configurations drawn
   uniformly within the path range (fixed generator, so always the same).
   ARMATURE_FRACTION = 0.5 (reflected rotor inertia half the link inertia),
-  FRICTION_RATE_PER_S = 5 s^-1 (a joint time constant H_jj / f_j of 0.2 s;
+  VISCOUS_RATE_PER_S = 5 s^-1 (a joint time constant H_jj / f_j of 0.2 s;
   the paper's SCARA has 0.03-0.35 s). Units follow the joint: kg m^2 and
   N m s/rad for revolute joints, kg and N s/m for prismatic ones.
 - Path ranges: the URDF's position limits, clamped to [-pi, pi] rad for
@@ -33,7 +33,7 @@ from gfid_moo.robots.joints import JointMap, joint_kinds, unsupported_joints
 from gfid_moo.robots.robot import Robot, RobotError, prismatic_joints
 
 ARMATURE_FRACTION = 0.5
-FRICTION_RATE_PER_S = 5.0
+VISCOUS_RATE_PER_S = 5.0
 DEFAULT_SAMPLES = 64
 UNLIMITED_REVOLUTE_RAD = np.pi
 UNLIMITED_PRISMATIC_M = 0.5
@@ -112,7 +112,7 @@ def mean_joint_inertia(model: pin.Model, q_lower, q_upper, n_samples: int = DEFA
     return np.mean(h, axis=0) - np.asarray(model.armature, dtype=float)
 
 
-def robot_from_urdf(path, name: str | None = None, *, friction=None, armature=None,
+def robot_from_urdf(path, name: str | None = None, *, viscous=None, armature=None,
                     locked_joints: tuple[str, ...] = (), text: str | None = None) -> Robot:
     """A Robot from a URDF file (or its text, `path` then naming it) with the default armature, friction and
     ranges of the module docstring."""
@@ -125,15 +125,15 @@ def robot_from_urdf(path, name: str | None = None, *, friction=None, armature=No
     if armature is None:
         armature = ARMATURE_FRACTION * mean_h
     armature = np.broadcast_to(np.asarray(armature, dtype=float), (p,)).copy()
-    if friction is None:
-        friction = FRICTION_RATE_PER_S * (mean_h + armature)
+    if viscous is None:
+        viscous = VISCOUS_RATE_PER_S * (mean_h + armature)
     model.armature = armature
-    return Robot(name, model, np.asarray(friction, dtype=float), q_lower, q_upper, dq_max)
+    return Robot(name, model, np.asarray(viscous, dtype=float), q_lower, q_upper, dq_max)
 
 
-def example_robot(name: str, *, friction=None, armature=None) -> Robot:
+def example_robot(name: str, *, viscous=None, armature=None) -> Robot:
     """One of example-robot-data's robots (EXAMPLE_ROBOTS); the panda with both fingers locked (7 dof)."""
-    return robot_from_urdf(example_robot_path(name), name, friction=friction, armature=armature,
+    return robot_from_urdf(example_robot_path(name), name, viscous=viscous, armature=armature,
                            locked_joints=EXAMPLE_ROBOTS[name][1])
 
 

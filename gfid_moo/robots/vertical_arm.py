@@ -38,12 +38,12 @@ COM_ALONG_LINK_M = (0.20, 0.15)
 IYY_KG_M2 = tuple(m * l**2 / 12 for m, l in zip(MASSES_KG, LINK_LENGTHS_M))  # about the joint axis
 IXX_KG_M2 = tuple(m * LINK_RADIUS_M**2 / 2 for m in MASSES_KG)  # about the link
 ARMATURE = (1e-4 * 100**2, 1e-4 * 50**2)  # rotor inertia x gear ratio^2
-FRICTION = (10.0, 2.5)
+VISCOUS = (10.0, 2.5)
 Q_LOWER = (-np.pi, -2.5)
 Q_UPPER = (np.pi, 2.5)
 DQ_MAX = (3.0, 4.0)
 # what VerticalArmParameters.drawn scales; ranges and speed limits stay
-DRAWN_FIELDS = ("link_lengths_m", "masses_kg", "com_along_link_m", "iyy_kg_m2", "ixx_kg_m2", "armature", "friction")
+DRAWN_FIELDS = ("link_lengths_m", "masses_kg", "com_along_link_m", "iyy_kg_m2", "ixx_kg_m2", "armature", "viscous")
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,7 @@ class VerticalArmParameters:
     iyy_kg_m2: tuple = IYY_KG_M2
     ixx_kg_m2: tuple = IXX_KG_M2
     armature: tuple = ARMATURE  # [kg m^2]
-    friction: tuple = FRICTION  # [N m s/rad]
+    viscous: tuple = VISCOUS  # [N m s/rad]
     q_lower: tuple = Q_LOWER  # [rad]
     q_upper: tuple = Q_UPPER
     dq_max: tuple = DQ_MAX  # [rad/s]
@@ -107,5 +107,5 @@ def vertical_arm_model(params: VerticalArmParameters | None = None) -> pin.Model
 def vertical_arm(params: VerticalArmParameters | None = None, name: str = "vertical_arm") -> Robot:
     """The vertical 2-link arm (nominal, or the one of `params`) as a Robot called `name`."""
     params = VerticalArmParameters() if params is None else params
-    return Robot(name, vertical_arm_model(params), np.array(params.friction), np.array(params.q_lower),
+    return Robot(name, vertical_arm_model(params), np.array(params.viscous), np.array(params.q_lower),
                  np.array(params.q_upper), np.array(params.dq_max))
