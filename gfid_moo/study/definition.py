@@ -66,6 +66,10 @@ class RunSpec:
     def name(self) -> str:
         return f"{self.problem.key}__{self.algorithm}__seed{self.seed}"
 
+    @property
+    def search(self) -> SearchSettings:
+        return SearchSettings(self.algorithm, self.seed, self.n_evals, self.pop_size, self.rel_tol)
+
     def settings(self) -> dict:
         """What a run file must agree on to count as this run."""
         return {"problem": self.problem.key, "problem_digest": self.problem.digest(), "algorithm": self.algorithm,

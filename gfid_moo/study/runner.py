@@ -89,15 +89,13 @@ def run_one(spec: RunSpec) -> dict:
 
     from gfid_moo.greybox.model_file import model_to_dict
     from gfid_moo.search.identify import identify
-    from gfid_moo.search.settings import SearchSettings
     from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
 
     built = built_problem(spec.problem)
     problem = built if spec.problem.is_pymoo else built.problem
     with threadpool_limits(limits=1):  # many small BLAS calls; and bit-reproducible across processes
         parts = {} if spec.problem.is_pymoo else {**built.parts(), "test": None}
-        search = SearchSettings(spec.algorithm, spec.seed, spec.n_evals, spec.pop_size, spec.rel_tol)
-        result = identify(problem, search, **parts)
+        result = identify(problem, spec.search, **parts)
         test = None if spec.problem.is_pymoo else built.test
         preview = None
         if test is not None and result.model is not None:
