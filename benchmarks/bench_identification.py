@@ -1,11 +1,13 @@
 """Time and peak memory of `gfid-moo identify` on the default SCARA (55,000 samples), against a baseline
 revision of the code measured in the same run (a git worktree of BASELINE), each in its own process.
 
-    python benchmarks/bench_identification.py [--baseline dbca56d] [--evals 10000] [--skip-baseline]
+    python benchmarks/bench_identification.py [--baseline 897e767] [--evals 10000] [--seeds 0 1 2] [--skip-baseline]
 
 Rows: the default problem (problems/scara.toml) with the baseline's code and problem file, then this
-code's; then this code with every training sample in the GA's fit set (training.fit_set = "all", a few
-hundred evaluations) to show that memory stays bounded when the fit set grows 70-fold.
+code's, for every seed, and the medians; then this code with every training sample in the GA's fit set
+(training.fit_set = "all", a few hundred evaluations) to show that memory stays bounded when the fit set
+grows 70-fold. Evaluations per second are those of the search alone; "limit" is the time 10,000 least-squares
+solves of the fit set's rows by the column limit would take at 50 GFLOP/s (rows x columns^2 flop each).
 """
 from __future__ import annotations
 
@@ -18,8 +20,11 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
-BASELINE = "dbca56d"  # the last revision before the validation split and the sized fit set
+BASELINE = "897e767"  # the last revision before the compiled design columns and PRESS kernels
+LIMIT_FLOPS = 50e9
 RUNNER = ("import resource, sys\nfrom gfid_moo.cli import main\nrc = main(sys.argv[1:])\n"
           "print('PEAK_KIB', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)\nsys.exit(rc)\n")
 
@@ -36,6 +41,7 @@ def run(code_root: Path, args: list[str], out: Path) -> dict:
     summary = json.loads((out / "summary.json").read_text())
     test = summary["chosen"].get("test_rel_rms_percent")
     return {"seconds": seconds, "peak_mib": int(peak.split()[1]) / 1024, "test": test,
+            "search": summary.get("seconds", {}).get("search"),
             "fit": summary.get("samples", {}).get("fit", summary.get("n_training_samples"))}
 
 
@@ -43,32 +49,55 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--baseline", default=BASELINE)
     parser.add_argument("--evals", type=int, default=10_000)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--all-evals", type=int, default=300, help="evaluations of the fit_set = 'all' row")
     parser.add_argument("--skip-baseline", action="store_true")
     args = parser.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        budget = ["--evals", str(args.evals), "--seed", "0"]
+        codes = [("this code", ROOT)]
         if not args.skip_baseline:
             worktree = tmp / "baseline"
             subprocess.run(["git", "worktree", "add", "--detach", str(worktree), args.baseline], cwd=ROOT,
                            check=True, capture_output=True)
-            try:
-                rows.append((f"baseline {args.baseline}", run(worktree, ["identify", "--problem",
-                             "problems/scara.toml", *budget], tmp / "old")))
-            finally:
-                subprocess.run(["git", "worktree", "remove", "--force", str(worktree)], cwd=ROOT, check=True)
-        rows.append(("this code", run(ROOT, ["identify", "--problem", "problems/scara.toml", *budget], tmp / "new")))
+            codes.insert(0, (f"baseline {args.baseline}", worktree))
+        try:
+            for name, code in codes:
+                runs = [run(code, ["identify", "--problem", "problems/scara.toml", "--evals", str(args.evals),
+                                   "--seed", str(seed)], tmp / f"{name}-{seed}".replace(" ", "_"))
+                        for seed in args.seeds]
+                rows += [(f"{name}, seed {seed}", row) for seed, row in zip(args.seeds, runs)]
+                rows.append((f"{name}, median of {len(runs)}", median_row(runs)))
+        finally:
+            if not args.skip_baseline:
+                subprocess.run(["git", "worktree", "remove", "--force", str(tmp / "baseline")], cwd=ROOT, check=True)
         everything = tmp / "all.toml"
         text = (ROOT / "problems" / "scara.toml").read_text().replace('fit_set = "sized"', 'fit_set = "all"')
         everything.write_text(text)
         rows.append((f"this code, fit_set = all, {args.all_evals} evaluations",
                      run(ROOT, ["identify", "--problem", str(everything), "--evals", str(args.all_evals)], tmp / "all")))
-    print(f"{'run':48s} {'fit set':>8s} {'seconds':>8s} {'peak MiB':>9s}  test error per joint [%]")
+    print(f"{'run':48s} {'fit set':>8s} {'seconds':>8s} {'search':>7s} {'evals/s':>8s} {'peak MiB':>9s}  "
+          "test error per joint [%]")
     for name, row in rows:
         test = " / ".join(f"{e:.3g}" for e in row["test"]) if row["test"] else "-"
-        print(f"{name:48s} {row['fit']:>8d} {row['seconds']:8.1f} {row['peak_mib']:9.0f}  {test}")
+        evals = args.all_evals if "fit_set = all" in name else args.evals
+        rate = f"{evals / row['search']:8.0f}" if row.get("search") else f"{'-':>8s}"
+        search = f"{row['search']:7.1f}" if row.get("search") else f"{'-':>7s}"
+        print(f"{name:48s} {row['fit']:>8d} {row['seconds']:8.1f} {search} {rate} {row['peak_mib']:9.0f}  {test}")
+    fit = rows[-2][1]["fit"]
+    limit = args.evals * 4 * fit * 120**2 / LIMIT_FLOPS
+    print(f"least-squares limit for {args.evals:,} evaluations of {fit} x 4 rows by 120 columns at 50 GFLOP/s: "
+          f"{limit:.1f} s")
+
+
+def median_row(runs: list[dict]) -> dict:
+    """Each figure's median over the runs (test errors joint by joint)."""
+    tests = [r["test"] for r in runs if r["test"]]
+    return {"seconds": float(np.median([r["seconds"] for r in runs])),
+            "search": float(np.median([r["search"] for r in runs])) if all(r.get("search") for r in runs) else None,
+            "peak_mib": float(np.median([r["peak_mib"] for r in runs])), "fit": runs[0]["fit"],
+            "test": list(np.median(np.array(tests), axis=0)) if tests else None}
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ from pymoo.optimize import minimize
 
 from gfid_moo import GreyBoxFuzzyProblem
 from gfid_moo.data.joint_data import DataError, JointData
-from gfid_moo.fuzzy import TSKLayout
+from gfid_moo.fuzzy import TSKLayout, consequent_basis
 from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel
 from gfid_moo.greybox.model_file import ModelFileError, load_model, model_to_dict, save_model
 from gfid_moo.greybox.regressor import gradient_multipliers, multipliers
@@ -91,7 +91,7 @@ def test_joint_weighted_least_squares_equals_the_explicitly_weighted_solve(mode,
     problem = GreyBoxFuzzyProblem(layout, data, constants, joint_weights=mode, **settings)
     x = rng.uniform(problem.xl, problem.xu, (1, problem.n_var))
     model = problem.model(x)
-    columns = problem.consequent_solver.columns(layout, problem.decode(x).fls, problem.decode(x).fls_on, problem.workspace).a[0]
+    columns = problem.consequent_solver.columns(layout, problem.decode(x).fls, problem.decode(x).fls_on, problem.workspace).a_t[0].T
     tau_constants = multipliers(layout.structure, data.q, data.dq, data.ddq) @ constants
     row_weight = np.tile(weight(data.tau, tau_constants), data.n_samples)
     coef = np.linalg.lstsq(columns * row_weight[:, None], data.tau.reshape(-1) * row_weight, rcond=None)[0]
@@ -234,3 +234,29 @@ def test_chosen_solution_is_the_simplest_within_tolerance():
     F = np.array([[1.00, 0.5, 0.5], [1.03, 0.2, 0.1], [1.04, 0.3, 0.3], [2.0, 0.0, 0.0]])
     assert SimplestWithinTolerance(0.05).do(F) == 1
     assert SimplestWithinTolerance(0.0).do(F) == 0
+
+
+@pytest.mark.parametrize("structure_name", ["scara_paper", "scara_lagrangian"])
+def test_design_columns_are_the_consequent_basis_times_the_multipliers(structure_name):
+    layout = make_layout(structure_name, n_mfs=(2, 3, 1, 2))
+    data = uniform_data(30, seed=3)
+    problem = GreyBoxFuzzyProblem(layout, data, np.zeros(layout.structure.n_unknowns))
+    x = np.random.default_rng(4).uniform(problem.xl, problem.xu, (6, problem.n_var))
+    decoded = problem.decode(x)
+    design = problem.consequent_solver.columns(layout, decoded.fls, decoded.fls_on, problem.workspace)
+    ws, n_c = problem.workspace, len(layout.candidates)
+    basis = consequent_basis(decoded.fls, ws.x)
+    for n in range(len(x)):
+        for column in range(int(design.n_built[n])):
+            u, r = design.owner[n, column], design.index[n, column]
+            if r == -1:
+                expected = ws.w[:, :, u]
+            else:
+                fls = n * n_c + layout.candidates.index(u)
+                expected = basis.phi[fls, :, r, None] * ws.w[:, :, u]
+                if ws.v is not None and layout.structure.unknowns[u].kind == "inertia":
+                    v_u = ws.v[:, :, u, :][:, :, layout.signals(0)] * layout.dx_dq(0)
+                    expected = expected + np.einsum("ki,kpi->kp", basis.dphi_dx[fls, :, r], v_u)
+            np.testing.assert_allclose(design.a_t[n, column].reshape(expected.shape), expected, rtol=1e-10,
+                                       atol=1e-12 * np.abs(expected).max(initial=1.0))
+    assert np.all(design.a_t[np.arange(design.a_t.shape[1])[None, :] >= design.n_built[:, None]] == 0)

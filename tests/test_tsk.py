@@ -13,6 +13,7 @@ from gfid_moo.fuzzy import (
     decode_premise,
     encode,
     evaluate,
+    evaluate_active,
     memberships,
     normalised_strengths,
     structure_counts,
@@ -333,3 +334,19 @@ def test_inputs_are_validated_with_named_shapes():
         TSKLayout((2, 2), [0], [1, 1])
     with pytest.raises(ValueError, match="rule_weight must lie in"):
         TSKPopulation(layout, pop.centres, pop.spreads, pop.mf_on, pop.rule_weight * 2)
+
+
+@FAST
+@given(populations(n_individuals=st.integers(1, 5)))
+def test_the_active_rules_give_the_grid_evaluation_s_output_and_gradient(case):
+    pop, x = case
+    expected = evaluate(pop, x)
+    fls = np.arange(len(pop))
+    f, df = evaluate_active(pop, fls, x, gradient=True)
+    scale = np.abs(expected.f).max(initial=1.0)
+    np.testing.assert_allclose(f, expected.f, rtol=1e-12, atol=1e-12 * scale)
+    np.testing.assert_allclose(df, expected.df_dx, rtol=1e-10, atol=1e-10 * np.abs(expected.df_dx).max(initial=1.0))
+    picked = fls[::-1][: max(1, len(pop) // 2)]
+    f_picked, none = evaluate_active(pop, picked, x, gradient=False)
+    assert none is None
+    np.testing.assert_array_equal(f_picked, f[picked])

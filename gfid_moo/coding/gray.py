@@ -3,7 +3,23 @@ from __future__ import annotations
 
 import numpy as np
 
+from gfid_moo.compiled import cached_njit
 from gfid_moo.errors import UsageError
+
+
+@cached_njit(nogil=True)
+def gray_to_integers(bits, n_genes, n_bits):
+    """(N, n_genes) float integers of Gray-coded bits (N, n_genes n_bits), most significant bit first: each
+    binary digit is the xor of the Gray digits up to it."""
+    out = np.empty((bits.shape[0], n_genes))
+    for row in range(bits.shape[0]):
+        for gene in range(n_genes):
+            value, digit = 0, 0
+            for b in range(gene * n_bits, (gene + 1) * n_bits):
+                digit ^= bits[row, b]
+                value = 2 * value + digit
+            out[row, gene] = value
+    return out
 
 
 class GrayCodec:
@@ -22,7 +38,6 @@ class GrayCodec:
             raise UsageError(f"n_bits must be in [1, 52], got {n_bits}")
         if not np.all(np.isfinite(self.lower) & np.isfinite(self.upper)) or np.any(self.upper < self.lower):
             raise UsageError("GrayCodec needs finite bounds with lower <= upper for every gene")
-        self._weights = 2.0 ** np.arange(self.n_bits - 1, -1, -1)
 
     @property
     def n_genes(self) -> int:
@@ -41,9 +56,8 @@ class GrayCodec:
         bits = np.asarray(bits, dtype=bool)
         if bits.shape[-1] != self.n_var:
             raise UsageError(f"expected {self.n_var} bits per chromosome, got {bits.shape[-1]}")
-        gray = bits.reshape(bits.shape[:-1] + (self.n_genes, self.n_bits))
-        binary = np.bitwise_xor.accumulate(gray, axis=-1)
-        integers = binary @ self._weights
+        rows = np.ascontiguousarray(bits.reshape(-1, self.n_var))
+        integers = gray_to_integers(rows, self.n_genes, self.n_bits).reshape(bits.shape[:-1] + (self.n_genes,))
         return self.lower + integers / self.levels * (self.upper - self.lower)
 
     def encode(self, values) -> np.ndarray:

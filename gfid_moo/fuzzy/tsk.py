@@ -19,8 +19,8 @@ from .population import TSKPopulation
 from gfid_moo.errors import UsageError
 
 _OFF = -1e300  # log(omega w) of an inactive rule: finite, exp of -inf is slow
-_LOG_MU_MIN = -1e250  # keeps sum_i log mu finite and far above _OFF for any finite x
-_LOG_TINY = -700.0  # exp() floor above the subnormal range (underflow is slow); exp(-700) ~ 1e-304
+LOG_MU_MIN = -1e250  # keeps sum_i log mu finite and far above _OFF for any finite x
+LOG_TINY = -700.0  # exp() floor above the subnormal range (underflow is slow); exp(-700) ~ 1e-304
 
 
 class Strengths(NamedTuple):
@@ -76,14 +76,14 @@ def memberships(pop: TSKPopulation, x) -> np.ndarray:
 def _premise(pop: TSKPopulation, x: np.ndarray, gradient: bool) -> _Premise:
     lay = pop.layout
     dist, inv_s2 = _distances(pop, x)
-    log_mu = np.maximum(-dist * dist * inv_s2, _LOG_MU_MIN)  # irrelevant inputs: 0
+    log_mu = np.maximum(-dist * dist * inv_s2, LOG_MU_MIN)  # irrelevant inputs: 0
     z = log_mu @ lay.rule_mf_indicator.T  # log w_l = sum_i log mu_{l(i)}(x_i), (N, K, M)
     active = pop.rule_active
     z += np.where(active, np.log(np.where(active, pop.rule_weight, 1.0)), _OFF)[:, None, :]
     shift = z.max(axis=2, keepdims=True)
     shift[shift <= _OFF / 2] = 0.0  # constant FLS: no active rule
     z -= shift
-    np.maximum(z, _LOG_TINY, out=z)
+    np.maximum(z, LOG_TINY, out=z)
     e = np.exp(z, out=z)
     e *= active[:, None, :]  # exactly 0 on inactive rules; the strongest active rule gives 1
     total = e.sum(axis=2, keepdims=True)

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gfid_moo.data.joint_data import DataError, JointData
-from gfid_moo.fuzzy import TSKLayout, TSKPopulation, evaluate
+from gfid_moo.fuzzy import TSKLayout, TSKPopulation, evaluate, evaluate_active
 from gfid_moo.greybox.regressor import gradient_multipliers, multipliers
 from gfid_moo.greybox.structure import CONSTANT_KINDS, GreyBoxStructure
 from gfid_moo.errors import UsageError
@@ -171,29 +171,44 @@ def predict_population(layout: FuzzyGreyBoxLayout, constants: np.ndarray, fls: T
     if used.size == 0:
         return tau
     need_gradient = ws.v is not None
-    shared = evaluate(fls[used], ws.x, gradient=need_gradient) if ws.x.ndim == 2 else None
+    shared = evaluate_active(fls, used, ws.x, need_gradient) if ws.x.ndim == 2 else None
     for c, u in enumerate(layout.candidates):
         who = np.flatnonzero(on[:, c])
         if who.size == 0:
             continue
         if shared is not None:
-            out, row = shared, np.searchsorted(used, who * n_c + c)
+            (f, df), row = shared, np.searchsorted(used, who * n_c + c)
         else:
-            out, row = evaluate(fls[who * n_c + c], ws.x_of(c), gradient=need_gradient), np.arange(len(who))
+            (f, df), row = evaluate_active(fls, who * n_c + c, ws.x_of(c), need_gradient), np.arange(len(who))
         gain = layout.output_scale[c]
-        tau[who] += (gain * out.f[row])[:, :, None] * ws.w[None, :, :, u]
+        tau[who] += (gain * f[row])[:, :, None] * ws.w[None, :, :, u]
         if need_gradient and layout.structure.unknowns[u].kind == "inertia":
-            tau[who] += _gradient_term(layout, ws, u, c, gain * out.df_dx[row])
+            tau[who] += _gradient_term(layout, ws, u, c, gain * df[row])
     return tau
 
 
 def floats_per_individual(layout: FuzzyGreyBoxLayout, n_samples: int, max_columns: int) -> int:
-    """Largest work array one individual needs on n_samples (design matrix or rule strengths), in floats."""
+    """Largest work arrays one individual needs on n_samples (the design matrix and the hat matrix's spread,
+    its FLSs' outputs and gradients, torques), in floats."""
     tsk, p = layout.tsk, layout.structure.n_joints
-    gradient = 1 + (tsk.n_inputs if layout.structure.velocity_terms == "christoffel" else 0)
-    per_candidate = n_samples * max(p * (tsk.n_inputs + 1) * tsk.n_rules, 2 * tsk.n_rules * gradient)
-    design = n_samples * p * max(max_columns, layout.structure.n_unknowns)
-    return int(max(design, per_candidate) + n_samples * p * (p + 1))
+    outputs = n_samples * len(layout.candidates) * (1 + tsk.n_inputs)
+    design = 2 * n_samples * p * max(max_columns, layout.structure.n_unknowns)
+    return int(design + outputs + n_samples * p * (p + 1))
+
+
+def predict_models(models, data: JointData, chunk_samples: int = CHUNK_SAMPLES, map_models=map) -> list[np.ndarray]:
+    """tau (K, p) of every model (FuzzyGreyBoxModels of one layout) on data, chunk by chunk, each chunk's
+    workspace built once for all of them; map_models(function, models) maps over the models (e.g. on threads)."""
+    layout = models[0].layout
+    if any(model.layout is not layout for model in models):
+        raise UsageError("predict_models needs models of one layout")
+    taus = [np.empty_like(data.q) for _ in models]
+    for start in range(0, data.n_samples, chunk_samples):
+        rows = slice(start, start + chunk_samples)
+        ws = Workspace.of(layout, data.subset(rows))
+        for tau, part in zip(taus, map_models(lambda model: model.predict_on(ws), models)):
+            tau[rows] = part
+    return taus
 
 
 @dataclass(frozen=True, eq=False)
@@ -215,12 +230,11 @@ class FuzzyGreyBoxModel:
 
     def predict(self, data: JointData, chunk_samples: int = CHUNK_SAMPLES) -> np.ndarray:
         """tau (K, p) [N m | N], chunk by chunk (memory independent of K)."""
-        tau = np.empty_like(data.q)
-        for start in range(0, data.n_samples, chunk_samples):
-            rows = slice(start, start + chunk_samples)
-            ws = Workspace.of(self.layout, data.subset(rows))
-            tau[rows] = predict_population(self.layout, self.constants[None], self.fls, self.fls_on[None], ws)[0]
-        return tau
+        return predict_models([self], data, chunk_samples)[0]
+
+    def predict_on(self, ws: Workspace) -> np.ndarray:
+        """tau (K, p) on a workspace of this model's layout."""
+        return predict_population(self.layout, self.constants[None], self.fls, self.fls_on[None], ws)[0]
 
     def function_values(self, q: np.ndarray, dq: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """D_u(q[, dq]) (K,) of every unknown (dq needed where an FLS has velocity inputs)."""

@@ -62,7 +62,7 @@ class MemberFit:
             design = self._columns.columns(layout, decoded.fls, decoded.fls_on, ws)
             width = int(design.n_built[0])
             info.update(owner=design.owner[:, :width], index=design.index[:, :width], use=design.use)
-            a = design.a[0, :, :width].reshape(chunk.n_samples, chunk.n_joints, width)
+            a = design.a_t[0, :width].T.reshape(chunk.n_samples, chunk.n_joints, width)
             if self.backbone is None:
                 return a
             return np.concatenate([layout.structure.rigid_body.physical_multipliers(chunk.q, chunk.dq, chunk.ddq), a],

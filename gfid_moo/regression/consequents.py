@@ -7,14 +7,15 @@ from typing import NamedTuple
 import numpy as np
 
 from gfid_moo.data.joint_data import JointData
-from gfid_moo.fuzzy import TSKPopulation, normalised_strengths
+from gfid_moo.fuzzy import ActiveRules, TSKPopulation
 from gfid_moo.greybox.fuzzy_model import CHUNK_SAMPLES, RIDGE_FLOOR, FuzzyGreyBoxLayout, Workspace
+from gfid_moo.regression.consequent_kernels import fill_constant_columns, fill_fls_columns, press_residuals
 
 
 class DesignMatrices(NamedTuple):
     """Per model the columns of one least-squares solve, packed to the front."""
 
-    a: np.ndarray  # (N, K p, C)
+    a_t: np.ndarray  # (N, C, K p) the design matrices transposed: each column contiguous
     owner: np.ndarray  # (N, C) the unknown of each column, -1 for padding
     index: np.ndarray  # (N, C) -1 the unknown's constant, r >= 0 consequent r = l (n + 1) + j, -2 padding
     n_built: np.ndarray  # (N,) columns in use
@@ -74,7 +75,8 @@ class LeastSquaresFit:
         if ws.weight is not None:  # rows times sqrt(weight): weighted least squares
             row_weight = row_weight * np.sqrt(ws.weight).reshape(-1)
         design = self.columns(layout, premise, fls_on, ws, max_columns)
-        np.multiply(design.a, row_weight[None, :, None], out=design.a)
+        if np.any(row_weight != 1.0):
+            np.multiply(design.a_t, row_weight[None, None, :], out=design.a_t)
         unweight = np.divide(1.0, row_weight, out=np.zeros_like(row_weight), where=row_weight > 0)
         return design, ws.tau.reshape(-1) * row_weight, unweight
 
@@ -110,70 +112,40 @@ class LeastSquaresFit:
         width = widths(use)
         offset = np.cumsum(width, axis=1) - width
         n_built = width.sum(axis=1)
-        a = np.zeros((n_ind, k, p, int(n_built.max())))
-        owner = np.full(a.shape[::3], -1)
-        index = np.full(a.shape[::3], -2)
+        a_t = np.zeros((n_ind, int(n_built.max()), k * p))
+        owner = np.full((n_ind, a_t.shape[1]), -1)
+        index = np.full((n_ind, a_t.shape[1]), -2)
         everyone = np.arange(n_ind)
         for u in range(structure.n_unknowns):
             c = candidate_of.get(u)
             constant = everyone if c is None else np.flatnonzero(~use[:, c])
             constant = constant if has_constant[u] else constant[:0]
-            a[constant, :, :, offset[constant, u]] = ws.w[None, :, :, u]
+            fill_constant_columns(a_t, constant, offset[constant, u], np.ascontiguousarray(ws.w[:, :, u]).reshape(-1))
             owner[constant, offset[constant, u]], index[constant, offset[constant, u]] = u, -1
             if c is None:
                 continue
             who = np.flatnonzero(use[:, c])
-            cols, col_index = self._fls_columns(layout, premise[who * n_c + c], ws, u, c)
-            valid = col_index >= 0
-            rank = np.cumsum(valid, axis=1) - 1
-            local, r = np.nonzero(valid)
-            target = offset[who[local], u] + rank[local, r]
-            a[who[local], :, :, target] = cols[local, :, :, r]
-            owner[who[local], target], index[who[local], target] = u, col_index[local, r]
-        return DesignMatrices(a.reshape(n_ind, k * p, -1), owner, index, n_built, n_columns, use)
+            if who.size == 0:
+                continue
+            rules = ActiveRules.of(premise, who * n_c + c)
+            gradient = ws.v is not None and structure.unknowns[u].kind == "inertia"
+            v_u = ws.v[:, :, u, :][:, :, layout.signals(c)] * layout.dx_dq(c) if gradient else np.zeros((1, 1, 1))
+            fill_fls_columns(a_t, who, offset[who, u], np.ascontiguousarray(ws.x_of(c)),
+                             np.ascontiguousarray(ws.w[:, :, u]), np.ascontiguousarray(v_u), rules.centres,
+                             rules.inv_s2, rules.log_weight, rules.count, rules.relevant, gradient)
+            local, target, position = rules.columns(offset[who, u])
+            owner[who[local], target], index[who[local], target] = u, position
+        return DesignMatrices(a_t, owner, index, n_built, n_columns, use)
 
-    @staticmethod
-    def _fls_columns(layout: FuzzyGreyBoxLayout, fls: TSKPopulation, ws: Workspace, u: int, c: int):
-        """Columns (n_fls, K, p, R) of the FLSs standing for unknown u, one per (active rule, relevant
-        input or bias), packed, and their consequent index (n_fls, R) (-2 for padding).
-        tau_u = sum_r c_r (phi_r W_u + grad phi_r . V_u), phi_r = wbar_l x_j (x_0 = 1)."""
-        n_fls, n_in = len(fls), layout.tsk.n_inputs
-        k, p = ws.tau.shape
-        extended = np.concatenate([np.ones((n_fls, 1), bool), fls.input_relevant], axis=1)
-        valid = (fls.rule_active[:, :, None] & extended[:, None, :]).reshape(n_fls, layout.tsk.n_consequent_genes)
-        width = int(valid.sum(axis=1).max(initial=0))
-        if width == 0:
-            return np.zeros((n_fls, k, p, 0)), np.zeros((n_fls, 0), int)
-        position = np.argsort(~valid, axis=1, kind="stable")[:, :width]  # l (n + 1) + j
-        in_use = np.take_along_axis(valid, position, axis=1)
-        rule, inp = position // (n_in + 1), position % (n_in + 1)
-        gradient = ws.v is not None and layout.structure.unknowns[u].kind == "inertia"
-        x = ws.x_of(c)
-        strengths = normalised_strengths(fls, x, gradient=gradient)
-        wbar = np.take_along_axis(strengths.wbar, rule[:, None, :], axis=2) * in_use[:, None, :]  # (n_fls, K, R)
-        x_ext = np.concatenate([np.ones((k, 1)), x], axis=1)  # irrelevant inputs are never in use
-        x_j = np.moveaxis(np.take(x_ext, inp, axis=1), 1, 0)  # (n_fls, K, R)
-        cols = (wbar * x_j)[:, :, None, :] * ws.w[None, :, :, u, None]
-        if gradient:
-            v_u = ws.v[:, :, u, :][:, :, layout.signals(c)] * layout.dx_dq(c)  # dD/dx -> tau, (K, p, n)
-            dwbar = np.take_along_axis(strengths.dwbar_dx, rule[:, None, :, None], axis=2)  # (n_fls, K, R, n)
-            along_v = dwbar[:, :, None, :, 0] * v_u[None, :, :, None, 0]
-            for m in range(1, n_in):
-                along_v += dwbar[:, :, None, :, m] * v_u[None, :, :, None, m]
-            cols += along_v * (x_j * in_use[:, None, :])[:, :, None, :]
-            v_ext = np.concatenate([np.zeros((k, p, 1)), v_u], axis=2)
-            cols += wbar[:, :, None, :] * np.moveaxis(np.take(v_ext, inp, axis=2), 2, 0)
-        return cols, np.where(in_use, position, -2)
-
-    def solve(self, a: np.ndarray, b: np.ndarray, n_built: np.ndarray, scale: np.ndarray, block: int,
+    def solve(self, a_t: np.ndarray, b: np.ndarray, n_built: np.ndarray, scale: np.ndarray, block: int,
               n_buckets: int = 10) -> tuple[np.ndarray, np.ndarray]:
         """Batched min ||A_i c_i - b||^2 + ridge ||scale * c_i||^2 over the first n_built[i] columns.
 
         Returns the coefficients and the leave-one-sample-out residuals (PRESS) of each model: the
         residual of every block of `block` rows (one sample) when the fit is made without it.
-        Models of similar width are solved together.
+        Models of similar width are solved together; a_t (N, C, R) holds the design matrices transposed.
         """
-        n_ind, rows, n_cols = a.shape
+        n_ind, n_cols, rows = a_t.shape
         coef = np.zeros((n_ind, n_cols))
         loo = np.broadcast_to(b, (n_ind, rows)).copy()
         for bucket in np.array_split(np.argsort(n_built, kind="stable"), min(n_buckets, n_ind)):
@@ -181,38 +153,35 @@ class LeastSquaresFit:
             if width == 0:
                 continue
             valid = np.arange(width)[None, :] < n_built[bucket, None]
-            solved, loo[bucket] = self._solve_packed(a[bucket, :, :width], b, valid,
-                                                     np.where(valid, scale[bucket, :width], 1.0), block)
-            coef[bucket, :width] = solved
+            a_s = a_t[bucket, :width]  # a copy, scaled in place
+            bucket_scale = np.where(valid, scale[bucket, :width], 1.0)
+            a_s /= bucket_scale[:, :, None]
+            coef_scaled, loo[bucket] = self._solve_scaled(a_s, b, valid, block)
+            coef[bucket, :width] = np.where(valid, coef_scaled / bucket_scale, 0.0)
         return coef, loo
 
-    def _normal_solution(self, gram, rhs, active, scale):
+    def _normal_solution(self, gram, rhs, active, scale=None):
         """(inverse of the regularised system, coefficients on unit-scaled columns) of the ridge normal
-        equations (A'A / (s s') + ridge I) c' = A'b / s; padding columns pinned to 0."""
+        equations (A'A / (s s') + ridge I) c' = A'b / s (scale None: A is unit-scaled); padding columns pinned
+        to 0."""
         n_cols = gram.shape[1]
-        system = gram / (scale[:, :, None] * scale[:, None, :])
+        system = gram if scale is None else gram / (scale[:, :, None] * scale[:, None, :])
         system[:, np.arange(n_cols), np.arange(n_cols)] += np.where(active, max(self.ridge, RIDGE_FLOOR), 1.0)
         inverse = np.linalg.inv(system)
-        return inverse, (inverse @ (rhs / scale)[:, :, None])[:, :, 0]
+        return inverse, (inverse @ (rhs if scale is None else rhs / scale)[:, :, None])[:, :, 0]
 
     @staticmethod
-    def _press(a, b, scale, inverse, coef_scaled, block):
-        """Fitted values and leave-one-sample-out residuals of rows `a` (N, R, C), from the hat matrix's
-        diagonal blocks H_kk = A_k (A'A + ridge)^-1 A_k' (on unit-scaled columns)."""
-        n_ind, rows, n_cols = a.shape
-        a_s = a / scale[:, None, :]
-        fitted = (a_s @ coef_scaled[:, :, None])[:, :, 0]
-        residual = (b - fitted).reshape(n_ind, -1, block)
-        spread = (a_s @ inverse).reshape(n_ind, -1, block, n_cols)
-        hat = np.einsum("nkic,nkjc->nkij", spread, a_s.reshape(n_ind, -1, block, n_cols))
-        loo = np.linalg.solve(np.eye(block) - hat, residual[..., None])[..., 0]
-        return fitted, loo.reshape(n_ind, rows)
+    def _press(a_s, b, inverse, coef_scaled, block):
+        """Fitted values and leave-one-sample-out residuals of rows A (a_s (N, C, R) holds A' on unit-scaled
+        columns), from the hat matrix's diagonal blocks H_kk = A_k (A'A + ridge)^-1 A_k'."""
+        fitted = (coef_scaled[:, None, :] @ a_s)[:, 0, :]
+        return fitted, press_residuals(inverse @ a_s, a_s, b - fitted, block)
 
-    def _solve_packed(self, a, b, active, scale, block):
-        a_t = a.transpose(0, 2, 1)
-        inverse, coef_scaled = self._normal_solution(a_t @ a, a_t @ b, active, scale)
-        _, loo = self._press(a, b, scale, inverse, coef_scaled, block)
-        return np.where(active, coef_scaled / scale, 0.0), loo
+    def _solve_scaled(self, a_s, b, active, block):
+        """(coefficients, PRESS residuals) on unit-scaled columns a_s (N, C, R), holding A'."""
+        inverse, coef_scaled = self._normal_solution(a_s @ a_s.transpose(0, 2, 1), a_s @ b, active)
+        _, loo = self._press(a_s, b, inverse, coef_scaled, block)
+        return coef_scaled, loo
 
     @staticmethod
     def _column_scale(design: "DesignMatrices", unknown_norm2: np.ndarray):
@@ -239,8 +208,8 @@ class LeastSquaresFit:
         n_ind, n_c = fls_on.shape
         design, b, unweight = self._weighted_columns(layout, premise, fls_on, ws, max_columns)
         _, scale = self._column_scale(design, self._weighted_norm2(ws))
-        coef, loo = self.solve(design.a, b, design.n_built, scale, ws.tau.shape[1])
-        tau = (np.einsum("nrc,nc->nr", design.a, coef) * unweight).reshape((n_ind,) + ws.tau.shape)
+        coef, loo = self.solve(design.a_t, b, design.n_built, scale, ws.tau.shape[1])
+        tau = (np.einsum("ncr,nc->nr", design.a_t, coef) * unweight).reshape((n_ind,) + ws.tau.shape)
         constants, consequents = self._unpack(layout, design, coef)
         tau_loo = ((b - loo) * unweight).reshape(tau.shape)
         return FittedModels(constants, consequents, tau, tau_loo, design.n_columns, design.use)
@@ -251,13 +220,14 @@ class LeastSquaresFit:
         gram = rhs = design = None
         for rows in parts:
             design, b, _ = self._weighted_columns(layout, premise, fls_on, ws.rows(rows), max_columns)
-            gram, rhs = _add_normal_equations(gram, rhs, design.a, b)
+            gram, rhs = _add_normal_equations(gram, rhs, design.a_t, b)
         active, scale = self._column_scale(design, self._weighted_norm2(ws))
         inverse, coef_scaled = self._normal_solution(gram, rhs, active, scale)
         tau, tau_loo = np.empty((n_ind,) + ws.tau.shape), np.empty((n_ind,) + ws.tau.shape)
         for rows in parts:
             chunk, b, unweight = self._weighted_columns(layout, premise, fls_on, ws.rows(rows), max_columns)
-            fitted, loo = self._press(chunk.a, b, scale, inverse, coef_scaled, ws.tau.shape[1])
+            np.divide(chunk.a_t, scale[:, :, None], out=chunk.a_t)  # built for this pass alone: scaled in place
+            fitted, loo = self._press(chunk.a_t, b, inverse, coef_scaled, ws.tau.shape[1])
             tau[:, rows] = (fitted * unweight).reshape(n_ind, -1, ws.tau.shape[1])
             tau_loo[:, rows] = ((b - loo) * unweight).reshape(n_ind, -1, ws.tau.shape[1])
         constants, consequents = self._unpack(layout, design, np.where(active, coef_scaled / scale, 0.0))
@@ -274,7 +244,7 @@ class LeastSquaresFit:
             ws = Workspace.of(layout, data.subset(slice(start, start + chunk_samples)))
             ws = ws.minus(self._fixed_torque(ws))
             design, b, _ = self._weighted_columns(layout, premise, fls_on, ws)
-            gram, rhs = _add_normal_equations(gram, rhs, design.a, b)
+            gram, rhs = _add_normal_equations(gram, rhs, design.a_t, b)
             unknown_norm2 += self._weighted_norm2(ws)
         active, scale = self._column_scale(design, unknown_norm2)
         _, coef_scaled = self._normal_solution(gram, rhs, active, scale)
@@ -297,7 +267,8 @@ class LeastSquaresFit:
         return constants, consequents.reshape(n_ind * n_c, layout.tsk.n_rules, layout.tsk.n_inputs + 1)
 
 
-def _add_normal_equations(gram, rhs, a: np.ndarray, b: np.ndarray):
-    """(gram + A'A, rhs + A'b) for design matrices A (N, R, C) and targets b (R,); None starts the sums."""
-    a_t = a.transpose(0, 2, 1)
-    return (a_t @ a if gram is None else gram + a_t @ a), (a_t @ b if rhs is None else rhs + a_t @ b)
+def _add_normal_equations(gram, rhs, a_t: np.ndarray, b: np.ndarray):
+    """(gram + A'A, rhs + A'b) for design matrices A (a_t (N, C, R) holds A') and targets b (R,); None starts
+    the sums."""
+    a_tt = a_t @ a_t.transpose(0, 2, 1)
+    return (a_tt if gram is None else gram + a_tt), (a_t @ b if rhs is None else rhs + a_t @ b)

@@ -7,41 +7,22 @@ only make them tighter.
 """
 from __future__ import annotations
 
-import sys
-
-import numba
 import numpy as np
 
-_FAST = {"reassoc", "contract"}          # reordering of sums only: rounding-level changes, no inf / nan shortcuts
-_UNCACHED = []                           # kernels compiled without the on-disk cache
+from gfid_moo.compiled import REORDER_SUMS, cached_njit
 
 
-def _jit(**options):
-    """numba.njit with the on-disk cache, or without it (one line on stderr) where numba finds no writable
-    cache location (read-only package directory and no writable HOME; NUMBA_CACHE_DIR sets one)."""
-    def wrap(function):
-        try:
-            return numba.njit(cache=True, **options)(function)
-        except RuntimeError as err:      # "cannot cache function ...: no locator available"
-            if not _UNCACHED:
-                print(f"gfid_moo: numba cannot cache the reduction kernels ({err}); compiling them for this "
-                      "process only (set NUMBA_CACHE_DIR to a writable folder to keep them)", file=sys.stderr)
-            _UNCACHED.append(function.__name__)
-            return numba.njit(**options)(function)
-    return wrap
-
-
-@_jit(fastmath=_FAST)
+@cached_njit(fastmath=REORDER_SUMS)
 def _pair_min(a, b, c):
     return 0.5 * (a + c) - np.sqrt((0.5 * (a - c)) ** 2 + b * b)
 
 
-@_jit(fastmath=_FAST)
+@cached_njit(fastmath=REORDER_SUMS)
 def _pair_max(a, b, c):
     return 0.5 * (a + c) + np.sqrt((0.5 * (a - c)) ** 2 + b * b)
 
 
-@_jit(fastmath=_FAST)
+@cached_njit(fastmath=REORDER_SUMS)
 def _pair_vector(a, b, c, ev):
     """Unit eigenvector of [[a, b], [b, c]] for its eigenvalue ev (e1 if degenerate)."""
     u1, u2 = b, ev - a
@@ -54,7 +35,7 @@ def _pair_vector(a, b, c, ev):
     return u1 / norm, u2 / norm
 
 
-@_jit(fastmath=_FAST)
+@cached_njit(fastmath=REORDER_SUMS)
 def _side(bmat, lam, a, b, low, iterations, x, bx, t, bt, gx):
     """Extreme Ritz value on the pair (v_a, v_b), improved by Davidson steps: an upper bound on lambda'_min
     (low) or a lower bound on lambda'_max. x, bx, t, bt, gx are work arrays."""
@@ -118,7 +99,7 @@ def _side(bmat, lam, a, b, low, iterations, x, bx, t, bt, gx):
     return theta
 
 
-@_jit(fastmath=_FAST, nogil=True)
+@cached_njit(fastmath=REORDER_SUMS, nogil=True)
 def refine(blocks, vec, lam, idx, lb, ub, lim, iterations, out_lb, out_ub, out_keep):
     """Tighter bounds for the candidates idx: out_lb <= lambda'_max, out_ub >= lambda'_min. Starts are the
     pair (0, 1) of the lowest and the pairs of the 3 highest eigenvectors, then the other low pairs; a
@@ -158,7 +139,7 @@ def refine(blocks, vec, lam, idx, lb, ub, lim, iterations, out_lb, out_ub, out_k
         out_keep[c] = keep
 
 
-@_jit(fastmath=_FAST)
+@cached_njit(fastmath=REORDER_SUMS)
 def _top_vector3(h00, h01, h02, h11, h12, h22):
     """Unit eigenvector of the largest eigenvalue of a symmetric 3 x 3 matrix (closed form; e1 if degenerate)."""
     q = (h00 + h11 + h22) / 3.0
@@ -182,7 +163,7 @@ def _top_vector3(h00, h01, h02, h11, h12, h22):
     return y0, y1, y2
 
 
-@_jit(fastmath=_FAST)
+@cached_njit(fastmath=REORDER_SUMS)
 def _corrected(theta, xk, wk, lam_known, lam_rest, aat, low, z, aatz):
     """Extreme Ritz value on span{x, t}, t = A^T A x, x = sum_a xk_a v_a (unit, R(x) = theta), w_a = A v_a
     (wk is (p, a)); z, aatz are work arrays.
@@ -227,7 +208,7 @@ def _corrected(theta, xk, wk, lam_known, lam_rest, aat, low, z, aatz):
     return min(value, theta) if low else max(value, theta)
 
 
-@_jit(fastmath=_FAST, nogil=True)
+@cached_njit(fastmath=REORDER_SUMS, nogil=True)
 def corrected_bounds(w, d, aat, lam_known, lam_rest_low, lam_rest_top, idx, lb, ub, lim, out_lb, out_ub, out_keep):
     """`_corrected` bounds for the candidates idx from w (K, p, 5) = A_j [v_0, v_1, v_{n-3}, v_{n-2}, v_{n-1}]
     and d (K, 5) their Rayleigh quotients: lambda'_min from x on the pair (v_0, v_1), lambda'_max from x on
@@ -270,7 +251,7 @@ def corrected_bounds(w, d, aat, lam_known, lam_rest_low, lam_rest_top, idx, lb, 
         out_keep[c] = keep
 
 
-@_jit(fastmath=_FAST, nogil=True)
+@cached_njit(fastmath=REORDER_SUMS, nogil=True)
 def stage1_bounds(w, lam_known, block_top, n_top, out_d, out_lb, out_ub):
     """For every candidate: d_a = R(v_a) = lam_a + |w_a|^2 (w (K, p, a) = A_j v_a), lambda'_max >=
     max(d of the last n_top, sigma_max(A_j)^2), lambda'_min <= the lower Ritz value on (v_0, v_1)."""

@@ -23,7 +23,7 @@ from gfid_moo.search.checkpoint import Checkpoint, CheckpointCallback
 from gfid_moo.search.settings import SearchSettings, check_settings
 from gfid_moo.data.budget import check_memory
 from gfid_moo.data.joint_data import JointData
-from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel
+from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxModel, predict_models
 from gfid_moo.greybox.mass_matrix import MassMatrixCheck, check_mass_matrix, has_inertia
 from gfid_moo.operators.archive import NonDominatedArchive
 from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem, joint_errors
@@ -183,9 +183,15 @@ def _collected(results, total: int, progress) -> list:
 
 
 def predictions(models, parts: dict[str, JointData | None], n_threads: int = 1) -> dict[str, list[np.ndarray]]:
-    """{part: tau (K, p) of every model} for every part that has samples."""
-    return {part: parallel_map(lambda m: m.predict(data), models, n_threads) for part, data in parts.items()
-            if data is not None and data.n_samples > 0}
+    """{part: tau (K, p) of every model} for every part that has samples (fuzzy grey-box models of one
+    layout share each chunk's workspace)."""
+    shared = bool(models) and all(isinstance(m, FuzzyGreyBoxModel) and m.layout is models[0].layout for m in models)
+
+    def predicted(data):
+        if shared:
+            return predict_models(models, data, map_models=lambda f, items: parallel_map(f, items, n_threads))
+        return parallel_map(lambda m: m.predict(data), models, n_threads)
+    return {part: predicted(data) for part, data in parts.items() if data is not None and data.n_samples > 0}
 
 
 def member_errors(models, parts: dict[str, JointData | None], predicted=None) -> pd.DataFrame:

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from gfid_moo.atomic import json_text, write_text_atomic
 
-RESULTS_VERSION = 1  # bump when the package's numbers change; tests/test_results_version.py says when
+RESULTS_VERSION = 2  # bump when the package's numbers change; tests/test_results_version.py says when
 
 
 def file_digest(path) -> str:
