@@ -21,6 +21,7 @@ of the true model.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import platform
@@ -102,10 +103,17 @@ def control(name: str, runs: Path, out: Path, noise_free: bool, fresh: bool) -> 
     record = kept_run(out / "kept.json", settings, fresh)
     if record is not None and all((out / f).exists() for f in OUTPUTS):
         return record["report"]
-    files = {"model": str(runs / "model.json"), "constants": str(runs / "constants.json")}
-    comparison = compare_model_files(CASES[name][0], files, out, "test", PATH_SEED, DURATION_S, noise=not noise_free,
-                                     progress=Progress(f"control {name}"))
+    files = {f: str(repository_path(runs / f"{f}.json")) for f in ("model", "constants")}
+    with contextlib.chdir(ROOT):  # the report names the model files relative to the repository
+        comparison = compare_model_files(CASES[name][0], files, out, "test", PATH_SEED, DURATION_S,
+                                         noise=not noise_free, progress=Progress(f"control {name}"))
     return keep_run(out / "kept.json", settings, {"report": comparison.report})["report"]
+
+
+def repository_path(path: Path) -> Path:
+    """path relative to the repository when it lies inside it (absolute otherwise)."""
+    path = Path(path).resolve()
+    return path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
 
 
 def rows(name: str, report: dict, noise: str) -> list[dict]:
