@@ -48,3 +48,39 @@ def test_a_failed_case_process_is_reported_by_name(tmp_path, capsys):
     script.write_text("import sys\nsys.exit(0 if sys.argv[2] == 'good' else 3)\n")
     assert run_case_process(script, "good", []) and not run_case_process(script, "bad", [])
     assert "study: case bad failed (status 3)" in capsys.readouterr().err
+
+
+def main_job_with(monkeypatch, tmp_path, scripts: dict[str, str]):
+    """studies/main_job.py with its steps replaced by the given Python snippets."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("main_job", Path(__file__).parents[1] / "studies" / "main_job.py")
+    job = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(job)
+    monkeypatch.setattr(job, "STEPS", list(scripts))
+    monkeypatch.setattr(job, "command", lambda step, fresh: [sys.executable, "-c", scripts[step]])
+    monkeypatch.setattr(job, "TIMES", tmp_path / "last_job.json")
+    monkeypatch.setattr(sys, "argv", ["main_job"])
+    return job
+
+
+def test_the_main_job_prints_each_step_s_lines_and_records_the_step_times(monkeypatch, tmp_path, capsys):
+    import json
+
+    progress = "import sys\nprint('first')\nprint('\\rhalf', end='', file=sys.stderr)\nprint('\\rdone', file=sys.stderr)"
+    job = main_job_with(monkeypatch, tmp_path, {"one": progress, "two": "print('second')"})
+    assert job.main() == 0
+    out = capsys.readouterr()
+    assert out.out.splitlines() == ["first", "done", "second"]
+    assert "[main job] done" in out.err
+    assert set(json.loads((tmp_path / "last_job.json").read_text())["kept"]) == {"one", "two"}
+
+
+def test_a_failing_step_stops_the_main_job_with_its_status(monkeypatch, tmp_path, capsys):
+    job = main_job_with(monkeypatch, tmp_path, {"one": "import sys; sys.exit(3)", "two": "print('never')"})
+    assert job.main() == 3
+    out = capsys.readouterr()
+    assert "never" not in out.out and "one failed (status 3)" in out.err
+    assert not (tmp_path / "last_job.json").exists()

@@ -29,6 +29,7 @@ from gfid_moo.data.files import write_table
 from gfid_moo.greybox.structure import GreyBoxStructure
 from gfid_moo.operators.repair import FourierLimitRepair
 from gfid_moo.operators.sampling.fourier import FourierSampling
+from gfid_moo.progress import on_terminal
 from gfid_moo.problems.excitation import (
     CONSTRAINTS, OBJECTIVES, CriterionProblem, ExcitationError, ExcitationProblem, ExcitationSettings,
 )
@@ -67,7 +68,7 @@ class EvaluationProgress:
 
     def __init__(self, label: str, total: int, enabled: bool | None = None, criterion: str = "expected_error"):
         self.label, self.total = label, int(total)
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.enabled = on_terminal() if enabled is None else enabled
         self.column = OBJECTIVES.index(CRITERIA[criterion])
         self.count, self.best, self.start, self.last = 0, None, time.perf_counter(), time.perf_counter()
 
