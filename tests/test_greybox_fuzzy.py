@@ -21,7 +21,7 @@ from conftest import random_joint_data
 
 def make_layout(structure_name="scara_lagrangian", n_mfs=(2, 2, 1, 1)):
     structure = load_structure(structure_name, 4)
-    candidates = tuple(i for i, u in enumerate(structure.unknowns) if u.kind != "friction")
+    candidates = tuple(i for i, u in enumerate(structure.unknowns) if u.kind != "viscous")
     tsk = TSKLayout(n_mfs, -np.ones(4), np.ones(4))
     return FuzzyGreyBoxLayout(structure, candidates, (0, 1, 2, 3), -np.ones(4), np.ones(4), tsk)
 

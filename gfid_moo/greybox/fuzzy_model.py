@@ -61,7 +61,7 @@ class FuzzyGreyBoxLayout:
             raise UsageError("velocity inputs need dq_lower and dq_upper")
         not_offsets = [n for c, n in enumerate(self.candidate_names)
                        if any(j >= p for j in self.candidate_inputs[c])
-                       and self.structure.unknowns[self.candidates[c]].kind != "gravity"]
+                       and self.structure.unknowns[self.candidates[c]].kind != "offset"]
         if not_offsets:
             raise UsageError(f"{not_offsets}: only offsets D_i may depend on joint velocities (H(q) may not)")
 

@@ -30,7 +30,7 @@ def multipliers(structure: GreyBoxStructure, q: np.ndarray, dq: np.ndarray, ddq:
                 w[:, j[1], u] = ddq[:, j[0]]
         elif unknown.kind == "velocity":
             w[:, j[0], u] = dq[:, j[1]] * dq[:, j[2]]
-        elif unknown.kind in ("gravity", "coulomb", "friction"):
+        elif unknown.kind in ("offset", "coulomb", "viscous"):
             w[:, j[0], u] = joint_multiplier(unknown.kind, dq[:, j[0]])
     return w
 

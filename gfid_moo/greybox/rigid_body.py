@@ -100,12 +100,12 @@ def _base_map(spec: str, columns: tuple[int, ...]) -> np.ndarray:
 
 def joint_multiplier(kind: str, dq_i: np.ndarray) -> np.ndarray:
     """(K,): what a per-joint term of joint i multiplies in its own equation, from its speed dq_i (K,):
-    offset (gravity kind) 1, Coulomb sign(dq_i), viscous (friction kind) dq_i."""
-    if kind == "gravity":
+    offset 1, Coulomb sign(dq_i), viscous dq_i."""
+    if kind == "offset":
         return np.ones_like(dq_i)
     if kind == "coulomb":
         return np.sign(dq_i)
-    if kind == "friction":
+    if kind == "viscous":
         return dq_i
     raise UsageError(f"{kind!r} is not a per-joint term")
 

@@ -22,10 +22,11 @@ from gfid_moo.greybox.rigid_body import RigidBody, independent_columns, joint_mu
 from gfid_moo.toml_file import read_toml
 from gfid_moo.errors import GfidMooError
 
-KINDS = ("inertia", "velocity", "gravity", "friction", "coulomb", "rigid_body")
-CONSTANT_KINDS = ("friction", "coulomb", "rigid_body")  # never an FLS
-# viscous f_i dq_i, Coulomb fc_i sign(dq_i), offset D_i (the gravity function, constant or FLS)
-FRICTION_TERMS = ("viscous", "coulomb", "offset")
+# the kinds of unknowns: D_ik, D_ijk, the offset D_i (the gravity function, constant or FLS), the friction terms
+# viscous f_i dq_i and Coulomb fc_i sign(dq_i), the backbone's rigid-body parameters B_i
+KINDS = ("inertia", "velocity", "offset", "viscous", "coulomb", "rigid_body")
+CONSTANT_KINDS = ("viscous", "coulomb", "rigid_body")  # never an FLS
+FRICTION_TERMS = ("viscous", "coulomb", "offset")  # the terms a structure's friction list may add
 RIGID_BODY = "rigid_body"  # the structure name of the backbone
 RESIDUALS = ("inertia",)  # FLS-only terms a backbone may add
 # independent: the paper's D_ijk of eq. (1); christoffel: C qd = Hdot qd - 1/2 grad_q(qd' H qd) from H(q).
@@ -50,7 +51,7 @@ class Unknown:
             return f"B{self.joints[0] + 1}"
         labels = [str(j + 1) for j in self.joints]
         sep = "_" if n_joints > 9 else ""
-        prefix = {"friction": "f", "coulomb": "fc"}.get(self.kind, "D")
+        prefix = {"viscous": "f", "coulomb": "fc"}.get(self.kind, "D")
         return prefix + (sep + sep.join(labels) if sep else "".join(labels))
 
     @property
@@ -74,8 +75,8 @@ def _parse_name(name: str, n_joints: int) -> Unknown:
     if prefix in ("f", "fc"):
         if len(joints) != 1:
             raise StructureError(f"friction {name!r} must name one joint, e.g. {prefix}2")
-        return Unknown("friction" if prefix == "f" else "coulomb", joints)
-    kind = {1: "gravity", 2: "inertia", 3: "velocity"}.get(len(joints))
+        return Unknown("viscous" if prefix == "f" else "coulomb", joints)
+    kind = {1: "offset", 2: "inertia", 3: "velocity"}.get(len(joints))
     if kind is None:
         raise StructureError(f"unknown {name!r} must have 1 (D_i), 2 (D_ik) or 3 (D_ijk) joint indices")
     if kind == "inertia" and joints[0] > joints[1]:
@@ -155,8 +156,8 @@ class GreyBoxStructure:
         unknowns = [Unknown("inertia", (i, k)) for i in p for k in p if i <= k]
         if velocity_terms == "independent":
             unknowns += [Unknown("velocity", (i, j, k)) for i in p for j in p for k in p if j <= k]
-        unknowns += [Unknown("gravity", (i,)) for i in p]
-        unknowns += [Unknown("friction", (i,)) for i in p]
+        unknowns += [Unknown("offset", (i,)) for i in p]
+        unknowns += [Unknown("viscous", (i,)) for i in p]
         suffix = "" if velocity_terms == "independent" else "_lagrangian"
         return cls(n_joints, tuple(unknowns), f"generic{n_joints}{suffix}", velocity_terms)
 
@@ -190,8 +191,7 @@ class GreyBoxStructure:
         unknown = [t for t in terms if t not in FRICTION_TERMS]
         if unknown:
             raise StructureError(f"friction terms {unknown} are not among {FRICTION_TERMS}")
-        kinds = {"viscous": "friction", "coulomb": "coulomb", "offset": "gravity"}
-        extra = [Unknown(kinds[t], (i,)) for t in FRICTION_TERMS if t in terms for i in range(self.n_joints)]
+        extra = [Unknown(t, (i,)) for t in FRICTION_TERMS if t in terms for i in range(self.n_joints)]
         extra = [u for u in extra if u not in self.unknowns]
         if not extra:
             return self

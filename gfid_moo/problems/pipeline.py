@@ -150,7 +150,7 @@ def fuzzy_layout(definition: ProblemDefinition, structure: GreyBoxStructure, dat
     p = data.n_joints
     candidate_inputs = None
     if definition.inputs == "own":
-        not_offsets = [structure.names[u] for u in candidates if structure.unknowns[u].kind != "gravity"]
+        not_offsets = [structure.names[u] for u in candidates if structure.unknowns[u].kind != "offset"]
         if not_offsets:
             raise ProblemFileError(f"{definition.source}: fuzzy.inputs = 'own' gives each offset D_i the inputs q_i, "
                                    f"dq_i; fuzzy.candidates {not_offsets} are not offsets")

@@ -84,8 +84,8 @@ def _prior_of(spec: str, names: tuple[str, ...], kinds: tuple[str, ...], joints:
     values, scales, positive = list(armature), list(mean_h), [True] * len(armature)
     for kind, j in zip(kinds, joints):
         values.append(0.0)
-        scales.append(tau_scale[j] / dq_max[j] if kind == "friction" else tau_scale[j])
-        positive.append(kind in ("friction", "coulomb"))
+        scales.append(tau_scale[j] / dq_max[j] if kind == "viscous" else tau_scale[j])
+        positive.append(kind in ("viscous", "coulomb"))
     physical_names = tuple(rigid_body_column_names(robot))
     prior = ConsistentPrior(inertial, np.array(values), np.array(scales), np.array(positive), physical_names + names)
     return prior, tuple(projected)
