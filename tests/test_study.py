@@ -128,7 +128,7 @@ def test_the_budget_may_be_given_per_problem(tmp_path):
     text = ZDT_STUDY.format(seeds=1, n_evals="{ zdt1 = 300, zdt2 = 500 }")
     text = text.replace('"pymoo:zdt1"]', '"pymoo:zdt1", "pymoo:zdt2"]')
     study = load_study(write_study(tmp_path, text))
-    assert {r.problem.key: r.n_evals for r in study.runs()} == {"zdt1": 300, "zdt2": 500}
+    assert {r.problem.key: r.search.n_evals for r in study.runs()} == {"zdt1": 300, "zdt2": 500}
     with pytest.raises(StudyFileError, match="n_evals must give a budget for each problem"):
         load_study(write_study(tmp_path, text.replace("zdt2 = 500", "zdt3 = 500")))
 

@@ -191,7 +191,7 @@ def load_runs(study: StudyDefinition, out) -> tuple[list[RunResult], list[str]]:
             seconds, build_seconds = float(timing["seconds"]), float(timing.get("build_seconds", np.nan))
         except (OSError, ValueError, KeyError, TypeError, AttributeError):  # timing is optional
             pass
-        runs.append(RunResult(spec.name, spec.problem.key, spec.algorithm, spec.seed, record, seconds, build_seconds))
+        runs.append(RunResult(spec.name, spec.problem.key, spec.search.algorithm, spec.search.seed, record, seconds, build_seconds))
     return runs, missing
 
 

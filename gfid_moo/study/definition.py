@@ -14,7 +14,7 @@
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from gfid_moo.algorithms.factory import ALGORITHMS
@@ -53,27 +53,18 @@ class ProblemRef:
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One run of a study: a problem, an algorithm, a seed and the shared settings."""
+    """One run of a study: a problem and its search's settings."""
 
     problem: ProblemRef
-    algorithm: str
-    seed: int
-    n_evals: int
-    pop_size: int
-    rel_tol: float
+    search: SearchSettings
 
     @property
     def name(self) -> str:
-        return f"{self.problem.key}__{self.algorithm}__seed{self.seed}"
-
-    @property
-    def search(self) -> SearchSettings:
-        return SearchSettings(self.algorithm, self.seed, self.n_evals, self.pop_size, self.rel_tol)
+        return f"{self.problem.key}__{self.search.algorithm}__seed{self.search.seed}"
 
     def settings(self) -> dict:
         """What a run file must agree on to count as this run."""
-        return {"problem": self.problem.key, "problem_digest": self.problem.digest(), "algorithm": self.algorithm,
-                "seed": self.seed, "n_evals": self.n_evals, "pop_size": self.pop_size, "rel_tol": self.rel_tol,
+        return {"problem": self.problem.key, "problem_digest": self.problem.digest(), **asdict(self.search),
                 "results_version": RESULTS_VERSION}
 
 
@@ -168,7 +159,7 @@ class StudyDefinition:
 
     def runs(self) -> list[RunSpec]:
         """Every (problem, algorithm, seed), problem-major."""
-        return [RunSpec(p, a, s, self.budget(p.key), self.pop_size, self.rel_tol)
+        return [RunSpec(p, SearchSettings(a, s, self.budget(p.key), self.pop_size, self.rel_tol))
                 for p in self.problems for a in self.algorithms for s in self.seeds]
 
     def budget(self, problem_key: str) -> int:
