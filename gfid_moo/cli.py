@@ -456,7 +456,7 @@ def _identify_checkpoint(args, definition, out: Path):
     import gfid_moo
     from gfid_moo.greybox.structure import RIGID_BODY
     from gfid_moo.robots import robot_identity
-    from gfid_moo.search.checkpoint import Checkpoint, file_digest
+    from gfid_moo.search.checkpoint import Checkpoint, file_digest, search_key
 
     files = {"problem": args.problem, "data": args.data[0] if args.data else None, "test": args.test,
              "problem data.file": definition.data_file, "problem data.test_file": definition.test_file}
@@ -468,7 +468,7 @@ def _identify_checkpoint(args, definition, out: Path):
         settings["structure.robot"] = list(robot_identity(definition.structure_robot) or [definition.structure_robot])
     if definition.log_options().changed():
         settings["data preparation"] = repr(definition.log_options())
-    settings.update(algorithm=args.algorithm, seed=args.seed, n_evals=args.n_evals, pop_size=args.pop_size,
+    settings.update(search_key(args.algorithm, args.seed, args.n_evals, args.pop_size),
                     versions=f"gfid_moo {gfid_moo.__version__}, pymoo {pymoo.__version__}")
     checkpoint = Checkpoint(out / "checkpoint", settings)
     if args.restart:

@@ -138,6 +138,11 @@ class _Unpickler(pickle.Unpickler):
         return self.problems[pid]
 
 
+def search_key(algorithm: str, seed: int, n_evals: int, pop_size: int) -> dict:
+    """The search's settings a resumed run must share (identify adds them; the CLI checks them before any work)."""
+    return {"algorithm": str(algorithm), "seed": int(seed), "n_evals": int(n_evals), "pop_size": int(pop_size)}
+
+
 class Checkpoint:
     """The checkpoint folder of one identification run and the settings that must match to resume.
 

@@ -19,7 +19,7 @@ from threadpoolctl import threadpool_limits
 from gfid_moo.algorithms.factory import make_algorithm
 from gfid_moo.algorithms.multi_population_ga import MultiPopulationGA
 from gfid_moo.coding.gray_problem import GrayCodedProblem
-from gfid_moo.search.checkpoint import Checkpoint, CheckpointCallback
+from gfid_moo.search.checkpoint import Checkpoint, CheckpointCallback, search_key
 from gfid_moo.search.settings import SearchSettings, check_settings
 from gfid_moo.data.budget import check_memory
 from gfid_moo.data.joint_data import JointData
@@ -251,7 +251,7 @@ def identify(problem, search: SearchSettings | None = None, *, algorithm: Algori
     archive, moea = ArchiveCallback(), None
     extra = [callback] if callback is not None else []
     if checkpoint is not None:
-        checkpoint.settings.update(algorithm=name, seed=int(seed), n_evals=int(n_evals), pop_size=int(pop_size))
+        checkpoint.settings.update(search_key(name, seed, n_evals, pop_size))
         problems = {"problem": problem, "run_problem": run_problem}
         saved = checkpoint.load(problems)
         if saved is not None:
