@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import hashlib
 import json
 import platform
 import sys
@@ -43,12 +42,11 @@ DURATION_S = 20.0
 
 
 def settings(name: str, evals: int) -> dict:
-    from gfid_moo.study.kept import RESULTS_VERSION
+    from gfid_moo.study.kept import RESULTS_VERSION, file_digest
 
     robot, problem = CASES[name]
-    text = (ROOT / "problems" / problem).read_bytes()
     return {"problem": problem, "robot": robot, "evals": evals, "algorithm": "nsga2", "seed": 0,
-            "problem_digest": hashlib.sha256(text).hexdigest()[:16], "results_version": RESULTS_VERSION}
+            "problem_digest": file_digest(ROOT / "problems" / problem), "results_version": RESULTS_VERSION}
 
 
 def chosen_cases(cases: dict) -> dict[str, str]:

@@ -19,7 +19,6 @@ the sample counts, time and peak memory; then a table and one figure.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import platform
 import sys
@@ -56,10 +55,9 @@ def cases() -> dict[str, dict]:
 
 
 def settings(case: dict, evals: int) -> dict:
-    from gfid_moo.study.kept import RESULTS_VERSION
+    from gfid_moo.study.kept import RESULTS_VERSION, file_digest
 
-    text = (ROOT / "problems" / case["problem"]).read_bytes()
-    return {**case, "evals": evals, "problem_digest": hashlib.sha256(text).hexdigest()[:16],
+    return {**case, "evals": evals, "problem_digest": file_digest(ROOT / "problems" / case["problem"]),
             "results_version": RESULTS_VERSION}
 
 
