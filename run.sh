@@ -12,10 +12,4 @@
 # studies/main_job.py runs the steps under one progress bar and prints each step's lines above it.
 source "$(dirname "$0")/venv.sh"
 cd "$root"
-for arg in "$@"; do
-    case "$arg" in
-        --quick|--fresh) ;;
-        *) echo "usage: ./run.sh [--quick] [--fresh]" >&2; exit 2 ;;
-    esac
-done
 exec python studies/main_job.py "$@"

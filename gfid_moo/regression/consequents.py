@@ -120,7 +120,8 @@ class LeastSquaresFit:
             c = candidate_of.get(u)
             constant = everyone if c is None else np.flatnonzero(~use[:, c])
             constant = constant if has_constant[u] else constant[:0]
-            fill_constant_columns(a_t, constant, offset[constant, u], np.ascontiguousarray(ws.w[:, :, u]).reshape(-1))
+            w_u = np.ascontiguousarray(ws.w[:, :, u])
+            fill_constant_columns(a_t, constant, offset[constant, u], w_u.reshape(-1))
             owner[constant, offset[constant, u]], index[constant, offset[constant, u]] = u, -1
             if c is None:
                 continue
@@ -130,9 +131,8 @@ class LeastSquaresFit:
             rules = ActiveRules.of(premise, who * n_c + c)
             gradient = ws.v is not None and structure.unknowns[u].kind == "inertia"
             v_u = ws.v[:, :, u, :][:, :, layout.signals(c)] * layout.dx_dq(c) if gradient else np.zeros((1, 1, 1))
-            fill_fls_columns(a_t, who, offset[who, u], np.ascontiguousarray(ws.x_of(c)),
-                             np.ascontiguousarray(ws.w[:, :, u]), np.ascontiguousarray(v_u), rules.centres,
-                             rules.inv_s2, rules.log_weight, rules.count, rules.relevant, gradient)
+            fill_fls_columns(a_t, who, offset[who, u], np.ascontiguousarray(ws.x_of(c)), w_u, np.ascontiguousarray(v_u),
+                             rules.centres, rules.inv_s2, rules.log_weight, rules.count, rules.relevant, gradient)
             local, target, position = rules.columns(offset[who, u])
             owner[who[local], target], index[who[local], target] = u, position
         return DesignMatrices(a_t, owner, index, n_built, n_columns, use)
