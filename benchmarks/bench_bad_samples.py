@@ -61,7 +61,7 @@ def main() -> None:
             robot = load_robot(name)
             clean = simulate_pid(robot, n_samples=20_000, seed=args.seed, noise=NoiseModel())
             test = random_test_path(robot, n_samples=10_000, seed=args.seed + 1)
-            floor = joint_errors(fit_base_parameters(robot, clean).predict(test), test)
+            floor = joint_errors(fit_base_parameters(name, clean).predict(test), test)
             reference = None
             for log in logs:
                 data = {"clean": clean, "spikes": with_spikes(clean, 0.001, args.seed),

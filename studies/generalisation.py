@@ -13,7 +13,7 @@ robot gets its own excitation seed; its test path is another random path (noise-
 that shares no sample with the training record. Each case runs in its own process (its peak memory is
 its own), NSGA-II, population 100, seed 0, and is kept in OUT/runs/NAME.json; cases whose settings,
 problem file and package code did not change are not run again. Per case: test error per joint of the
-chosen model, of the constants and of the base-parameter floor (Pinocchio regressor, fitted on the same training and validation samples),
+chosen model, of the constants and of the base-parameter floor (the rigid_body structure with viscous friction, fitted on the same training and validation samples),
 the sample counts, time and peak memory; then a table and one figure.
 """
 from __future__ import annotations
@@ -33,6 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # Seeds never used while the problem files were written (development used SCARAs 1-5, 101-110 and arm 201).
 SCARA_SEEDS = range(1001, 1011)
 ARM_SEEDS = range(2001, 2006)
+FLOOR = "rigid_body structure with viscous friction, constants by least squares"  # the base-parameter fit
 TARGETS = {"scara": 0.5, "scara_backbone": 0.5, "vertical_arm": 1.0, "double_pendulum": 1.0}  # max per joint [%]
 
 
@@ -58,7 +59,7 @@ def settings(case: dict, evals: int) -> dict:
     from gfid_moo.study.kept import RESULTS_VERSION, file_digest
 
     return {**case, "evals": evals, "problem_digest": file_digest(ROOT / "problems" / case["problem"]),
-            "results_version": RESULTS_VERSION}
+            "floor": FLOOR, "results_version": RESULTS_VERSION}
 
 
 def run_case(name: str, case: dict, evals: int) -> dict:
@@ -72,7 +73,6 @@ def run_case(name: str, case: dict, evals: int) -> dict:
     from gfid_moo.problems.definition import ProblemDefinition
     from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
-    from gfid_moo.robots import load_robot
 
     start = time.perf_counter()
     definition = ProblemDefinition.from_toml(ROOT / "problems" / case["problem"])
@@ -82,7 +82,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
         problem, test = built.problem, built.test
         result = identify(built, SearchSettings(n_evals=evals), callback=Heartbeat(name, evals))
         constants = member_errors([problem.constant_model()], {"test": test}).iloc[0].tolist()
-        floor = fit_base_parameters(load_robot(case["robot"]), built.labelled).predict(test)
+        floor = fit_base_parameters(case["robot"], built.labelled).predict(test)
     return {
         "name": name, "settings": settings(case, evals), "n_joints": built.data.n_joints,
         "fls": result.model.fls_names, "chosen_test_percent": result.chosen_errors()["test"],

@@ -71,9 +71,9 @@ def baselines(robot, data, test, structure, n_selected: int, reduction, seed: in
         model = fit_constants(structure, data.subset(np.sort(rows_selected)))
         error = relative_rms_error(model.predict(test), test.tau)
         rows[f"{structure.label} constants, {label}"] = list(error) + [model.cond_, len(rows_selected)]
-    floor = fit_base_parameters(robot, data)
-    rows[f"base-parameter LSQ (Pinocchio regressor), full data"] = (
-        list(relative_rms_error(floor.predict(test), test.tau)) + [np.nan, data.n_samples]
+    floor = fit_base_parameters(robot.name, data)
+    rows["base-parameter LSQ (Pinocchio regressor), full data"] = (
+        list(relative_rms_error(floor.predict(test), test.tau)) + [floor.cond_, data.n_samples]
     )
     columns = [f"rel_rms_tau{j + 1}" for j in range(data.n_joints)] + ["cond_scaled", "n_samples"]
     frame = pd.DataFrame.from_dict(rows, orient="index", columns=columns)

@@ -8,30 +8,25 @@ in the viscous frictions (diag(dq) columns, eq. (1)):
 
     tau = [Y_inertial(q, dq, ddq) | diag(ddq) | diag(dq)] theta.
 
-Many columns are zero or linearly dependent; the base columns are chosen by QR
-with column pivoting on a random subset of the samples (columns scaled to unit
-norm, rank with a relative tolerance), and theta restricted to them is found by
-least squares over all samples (chunked QR, like eq. (7)). With the true model
-this is exact, so it is the accuracy floor for every grey-box model.
+Many columns are zero or linearly dependent; the fit is that of the rigid_body structure
+(gfid_moo.greybox.rigid_body: its structural base columns) with viscous friction, by the constant
+model's least squares. With the true model this is exact, so it is the accuracy floor for every
+grey-box model.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
-from scipy.linalg import solve_triangular
 
 from gfid_moo.data.joint_data import DataError, JointData
 from gfid_moo.greybox.rigid_body import independent_columns
-from gfid_moo.regression.least_squares import condition_number, triangular_factor
+from gfid_moo.greybox.structure import RIGID_BODY, load_structure
+from gfid_moo.regression.least_squares import ConstantModel, fit_constants
 from gfid_moo.robots.regressor import (  # noqa: F401 (INERTIAL_NAMES: part of this module's API)
     INERTIAL_NAMES, rigid_body_column_names, rigid_body_parameters, rigid_body_regressor,
 )
 from gfid_moo.robots.robot import Robot
 
 DEFAULT_RANK_RTOL = 1e-8
-DEFAULT_SELECTION_SAMPLES = 2000
-CHUNK_SAMPLES = 4096
 
 
 def column_names(robot: Robot) -> list[str]:
@@ -68,69 +63,12 @@ def base_columns(regressor: np.ndarray, rtol: float = DEFAULT_RANK_RTOL) -> np.n
     return independent_columns(a, rtol)
 
 
-@dataclass(frozen=True, eq=False)
-class BaseParameterModel:
-    """Least-squares base parameters x_ on the regressor columns columns_ (names in names_)."""
-
-    robot: Robot
-    columns_: np.ndarray
-    names_: list
-    x_: np.ndarray
-    rank_: int
-    n_columns_: int
-    cond_: float
-    residual_rms_: np.ndarray
-    n_samples_: int
-
-    def predict(self, data: JointData) -> np.ndarray:
-        """(K, p) torques [N m | N] along `data`'s q, dq, ddq."""
-        _check_data(self.robot, data)
-        out = np.empty_like(data.q)
-        for start in range(0, data.n_samples, CHUNK_SAMPLES):
-            rows = slice(start, start + CHUNK_SAMPLES)
-            y = full_regressor(self.robot, data.q[rows], data.dq[rows], data.ddq[rows])
-            out[rows] = y[:, :, self.columns_] @ self.x_
-        return out
-
-
-def _check_data(robot: Robot, data: JointData) -> None:
+def fit_base_parameters(robot: str, data: JointData) -> ConstantModel:
+    """The classical fit: the rigid_body structure of `robot` (a name of gfid_moo.robots.load_robot or a URDF
+    path) with viscous friction, its constants by least squares on every sample of `data`, eqs. (7)-(9)."""
+    if not isinstance(robot, str):
+        raise TypeError(f"robot must be a robot name or URDF path, got {type(robot).__name__}")
     if not isinstance(data, JointData):
         raise TypeError(f"data must be JointData, got {type(data).__name__}")
-    if data.n_joints != robot.n_joints:
-        raise DataError(f"{data.source}: {data.n_joints} joints, robot {robot.name!r} has {robot.n_joints}")
-
-
-def fit_base_parameters(robot: Robot, data: JointData, *, rtol: float = DEFAULT_RANK_RTOL,
-                        selection_samples: int = DEFAULT_SELECTION_SAMPLES, seed: int = 0) -> BaseParameterModel:
-    """Base columns by pivoted QR on `selection_samples` random samples (Generator(seed)), then LSQ on all."""
-    if not isinstance(robot, Robot):
-        raise TypeError(f"robot must be a gfid_moo.robots.Robot, got {type(robot).__name__}")
-    _check_data(robot, data)
-    rng = np.random.default_rng(seed)
-    k = data.n_samples
-    subset = np.sort(rng.choice(k, size=min(k, int(selection_samples)), replace=False))
-    sample = full_regressor(robot, data.q[subset], data.dq[subset], data.ddq[subset])
-    columns = base_columns(sample, rtol)
-    n = len(columns)
-    if k * robot.n_joints < n:
-        raise DataError(f"{data.source}: {k * robot.n_joints} equations for {n} base parameters")
-    scale = np.linalg.norm(sample[:, :, columns].reshape(-1, n), axis=0) / np.sqrt(sample.shape[0])
-
-    def chunks():  # the regressor of CHUNK_SAMPLES samples at a time: memory independent of K
-        for start in range(0, k, CHUNK_SAMPLES):
-            rows = slice(start, start + CHUNK_SAMPLES)
-            yield full_regressor(robot, data.q[rows], data.dq[rows], data.ddq[rows])[:, :, columns], data.tau[rows]
-
-    r, qtb = triangular_factor(chunks(), scale)
-    x = solve_triangular(r, qtb) / scale
-    s = np.linalg.svd(r, compute_uv=False)
-    model = BaseParameterModel(
-        robot=robot, columns_=columns, names_=[column_names(robot)[c] for c in columns], x_=x, rank_=n,
-        n_columns_=sample.shape[2], cond_=condition_number(s), residual_rms_=np.zeros(robot.n_joints),
-        n_samples_=k,
-    )
-    residual = data.tau - model.predict(data)
-    object.__setattr__(model, "residual_rms_", np.sqrt(np.mean(residual**2, axis=0)))
-    return model
-
-
+    structure = load_structure(RIGID_BODY, data.n_joints, robot, ("viscous",))
+    return fit_constants(structure, data.with_weight(None))
