@@ -18,7 +18,6 @@ the sample counts, time and peak memory; then a table and one figure.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import sys
@@ -55,14 +54,15 @@ def cases() -> dict[str, dict]:
     return family
 
 
-def settings(case: dict, evals: int) -> dict:
+def settings(named_case: tuple[str, dict], args) -> dict:
     from gfid_moo.study.kept import RESULTS_VERSION, file_digest
 
-    return {**case, "evals": evals, "problem_digest": file_digest(ROOT / "problems" / case["problem"]),
+    case = named_case[1]
+    return {**case, "evals": args.evals, "problem_digest": file_digest(ROOT / "problems" / case["problem"]),
             "floor": FLOOR, "results_version": RESULTS_VERSION}
 
 
-def run_case(name: str, case: dict, evals: int) -> dict:
+def run_case(named_case: tuple[str, dict], args) -> dict:
     """Build, identify and score one case (in this process)."""
     from threadpoolctl import threadpool_limits
 
@@ -74,6 +74,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
     from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
 
+    (name, case), evals = named_case, args.evals
     start = time.perf_counter()
     definition = ProblemDefinition.from_toml(ROOT / "problems" / case["problem"])
     definition = replace(definition, robot=case["robot"], seed=case["seed"], label=name)
@@ -84,7 +85,7 @@ def run_case(name: str, case: dict, evals: int) -> dict:
         constants = member_errors([problem.constant_model()], {"test": test}).iloc[0].tolist()
         floor = fit_base_parameters(case["robot"], built.labelled).predict(test)
     return {
-        "name": name, "settings": settings(case, evals), "n_joints": built.data.n_joints,
+        "name": name, "n_joints": built.data.n_joints,
         "fls": result.model.fls_names, "chosen_test_percent": result.chosen_errors()["test"],
         "constants_test_percent": constants,
         "floor_test_percent": relative_rms_percent(floor, test.tau).tolist(),
@@ -134,37 +135,12 @@ def figure(frame: pd.DataFrame, path: Path) -> None:
     save_figure(fig, path)
 
 
-def main(argv=None) -> int:
-    from gfid_moo.study.script import study_parser
-
-    parser = study_parser(__doc__, ROOT / "results" / "generalisation")
-    parser.add_argument("--only", nargs="*", default=None, help="run only these cases (names as in the table)")
-    parser.add_argument("--case", default=None, help=argparse.SUPPRESS)  # one case, in this process
-    args = parser.parse_args(argv)
+def report(runs: dict[str, dict], args) -> None:
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.study.analysis import write_frame
-    from gfid_moo.study.script import CaseProgress, run_case_process
 
     family = cases()
-    runs_dir = args.out / "runs"
-    if args.case is not None:
-        run = run_case(args.case, family[args.case], args.evals)
-        write_text_atomic(runs_dir / f"{args.case}.json", json.dumps(run, indent=1) + "\n")
-        return 0
-    names = list(family) if args.only is None else args.only
-    unknown = [n for n in names if n not in family]
-    if unknown:
-        parser.error(f"unknown cases {unknown}; known: {list(family)}")
-    todo = [name for name in names if args.fresh or not (runs_dir / f"{name}.json").exists()
-            or json.loads((runs_dir / f"{name}.json").read_text())["settings"] != settings(family[name], args.evals)]
-    print(f"generalisation: {len(names) - len(todo)} cases kept, {len(todo)} to run", file=sys.stderr, flush=True)
-    progress = CaseProgress("generalisation", len(todo))
-    for i, name in enumerate(todo):
-        progress.start(i + 1, name)
-        if not run_case_process(__file__, name, ["--out", str(args.out), "--evals", str(args.evals)]):
-            return 1
-    runs = [json.loads((runs_dir / f"{n}.json").read_text()) for n in family if (runs_dir / f"{n}.json").exists()]
-    frame = table(runs)
+    frame = table(list(runs.values()))
     write_frame(frame.set_index("robot"), args.out / "robots", index=True,
                 title=f"Worst joint's relative RMS test error [%] ({platform.machine()}, "
                       f"python {platform.python_version()})")
@@ -173,8 +149,18 @@ def main(argv=None) -> int:
                                    "chosen_max"] < target)) for fam, target in TARGETS.items()}
     write_text_atomic(args.out / "summary.json", json.dumps({"targets_met": met, "evals": args.evals}, indent=2) + "\n")
     print(frame.drop(columns=["problem"]).to_string(float_format=lambda v: f"{v:.3g}"))
-    return 0
+
+
+def named_cases(args) -> dict[str, tuple[str, dict]]:
+    return {name: (name, case) for name, case in cases().items()}
+
+
+def study():
+    from gfid_moo.study.cases import CaseStudy
+
+    return CaseStudy("generalisation", __doc__, ROOT / "results" / "generalisation", cases=named_cases,
+                     settings=settings, run=run_case, report=report, isolation="process", script=__file__)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(study().main())

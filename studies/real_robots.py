@@ -58,12 +58,12 @@ def arm_with_friction(name: str, seed: int):
                    stribeck_velocity=draw["stribeck_velocity"], friction_eps=FRICTION_EPS)
 
 
-def case_settings(case: str, evals: int) -> dict:
+def case_settings(case: str, args) -> dict:
     """What a case's run depends on: its arm, log and friction draw, the problem file and the code."""
     from gfid_moo.study.kept import run_settings
 
     return run_settings([ROOT / "problems" / "real_arm.toml"], case=case, arm_log=list(CASES[case]),
-                        evals=evals, friction_ranges=FRICTION_RANGES, friction_eps=FRICTION_EPS, log_rate_hz=LOG_RATE_HZ,
+                        evals=args.evals, friction_ranges=FRICTION_RANGES, friction_eps=FRICTION_EPS, log_rate_hz=LOG_RATE_HZ,
                         jitter_s=JITTER_S, stale_fraction=STALE_FRACTION[case])
 
 
@@ -73,7 +73,12 @@ def percent(predicted, measured) -> list[float]:
     return relative_rms_percent(predicted, measured).tolist()
 
 
-def run_arm(case: str, evals: int, folder: Path) -> dict:
+def run_arm(case: str, args) -> dict:
+    with tempfile.TemporaryDirectory() as folder:
+        return arm_run(case, args.evals, Path(folder))
+
+
+def arm_run(case: str, evals: int, folder: Path) -> dict:
     from threadpoolctl import threadpool_limits
 
     from gfid_moo.data.budget import peak_memory_mib
@@ -178,32 +183,12 @@ def figure(runs: list[dict], path: Path) -> None:
     save_figure(fig, path)
 
 
-def main(argv=None) -> int:
-    from gfid_moo.study.script import study_parser
-
-    parser = study_parser(__doc__, ROOT / "results" / "real_robots")
-    parser.add_argument("--only", nargs="*", default=None, choices=list(CASES))
-    args = parser.parse_args(argv)
+def report(runs: dict[str, dict], args) -> None:
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.study.analysis import write_frame
-    from gfid_moo.study.kept import keep_run, kept_run
 
-    runs = {}
-    with tempfile.TemporaryDirectory() as folder:
-        for i, case in enumerate(args.only or list(CASES)):
-            path, settings = args.out / "runs" / f"{case}.json", case_settings(case, args.evals)
-            runs[case] = kept_run(path, settings, args.fresh)
-            if runs[case] is None:
-                print(f"[{time.strftime('%H:%M:%S')}] {i + 1}/{len(args.only or CASES)} {case}", file=sys.stderr,
-                      flush=True)
-                runs[case] = keep_run(path, settings, run_arm(case, args.evals, Path(folder)))
-    for case in CASES:  # --only: the other cases' tables from their kept runs
-        kept = args.out / "runs" / f"{case}.json"
-        if case not in runs and kept.exists():
-            runs[case] = json.loads(kept.read_text())
-    runs = [runs[case] for case in CASES if case in runs]
     summary = {}
-    for run in runs:
+    for run in runs.values():
         frame = table(run)
         write_frame(frame, args.out / f"{run['case']}_test_errors", index=True,
                     title=f"{run['case']}: relative RMS test error per joint [%] ({platform.machine()}, "
@@ -216,10 +201,16 @@ def main(argv=None) -> int:
                                 "beats_the_weighted_classical_fit_on_every_joint": bool((ours < weighted).all()),
                                 "seconds": run["seconds"], "peak_memory_mib": run["peak_memory_mib"]}
         print(frame.to_string(float_format=lambda v: f"{v:.3g}"))
-    figure(runs, args.out / "fronts.png")
+    figure(list(runs.values()), args.out / "fronts.png")
     write_text_atomic(args.out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    return 0
+
+
+def study():
+    from gfid_moo.study.cases import CaseStudy
+
+    return CaseStudy("real_robots", __doc__, ROOT / "results" / "real_robots", cases=lambda args: {c: c for c in CASES},
+                     settings=case_settings, run=run_arm, report=report)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(study().main())
