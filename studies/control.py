@@ -20,7 +20,6 @@ of the true model.
 """
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import platform
@@ -41,11 +40,11 @@ PATH_SEED = 100
 DURATION_S = 20.0
 
 
-def settings(name: str, evals: int) -> dict:
+def settings(name: str, args) -> dict:
     from gfid_moo.study.kept import RESULTS_VERSION, file_digest
 
     robot, problem = CASES[name]
-    return {"problem": problem, "robot": robot, "evals": evals, "algorithm": "nsga2", "seed": 0,
+    return {"problem": problem, "robot": robot, "evals": args.evals, "algorithm": "nsga2", "seed": 0,
             "problem_digest": file_digest(ROOT / "problems" / problem), "results_version": RESULTS_VERSION}
 
 
@@ -59,18 +58,17 @@ def chosen_cases(cases: dict) -> dict[str, str]:
     return best
 
 
-def identify_case(name: str, evals: int, folder: Path) -> None:
-    """Build, identify, write the chosen and the constants-only model (in this process)."""
+def identify_case(name: str, args) -> dict:
+    """Build, identify, write the chosen and the constants-only model beside the case's run file."""
     from threadpoolctl import threadpool_limits
 
-    from gfid_moo.atomic import write_text_atomic
     from gfid_moo.greybox.model_file import save_model
     from gfid_moo.problems.definition import ProblemDefinition
     from gfid_moo.problems.pipeline import build_problem
     from gfid_moo.search.identify import Heartbeat, identify, member_errors
     from gfid_moo.search.settings import SearchSettings
 
-    start = time.perf_counter()
+    start, evals, folder = time.perf_counter(), args.evals, case_file(args.out, name).parent
     definition = replace(ProblemDefinition.from_toml(ROOT / "problems" / CASES[name][1]), label=name)
     with threadpool_limits(1):
         built = build_problem(definition)
@@ -78,13 +76,16 @@ def identify_case(name: str, evals: int, folder: Path) -> None:
         result = identify(built, SearchSettings(n_evals=evals), callback=Heartbeat(name, evals))
         constants = problem.constant_model()
         constants_test = member_errors([constants], {"test": built.test}).iloc[0].tolist()
-    case = {"settings": settings(name, evals), "fls": result.model.fls_names,
-            "chosen_test_percent": result.chosen_errors()["test"], "constants_test_percent": constants_test,
-            "seconds": round(time.perf_counter() - start, 1)}
-    save_model(result.model, folder / "model.json", meta={"study": "control", **case["settings"]})
-    save_model(constants, folder / "constants.json", meta={"study": "control", "constants_only": True,
-                                                           **case["settings"]})
-    write_text_atomic(folder / "case.json", json.dumps(case, indent=1) + "\n")  # last: the case is complete
+    case = {"fls": result.model.fls_names, "chosen_test_percent": result.chosen_errors()["test"],
+            "constants_test_percent": constants_test, "seconds": round(time.perf_counter() - start, 1)}
+    meta = {"study": "control", **settings(name, args)}
+    save_model(result.model, folder / "model.json", meta=meta)
+    save_model(constants, folder / "constants.json", meta={"study": "control", "constants_only": True, **meta})
+    return case  # kept in case.json, written last: the case is complete
+
+
+def case_file(out: Path, name: str) -> Path:
+    return out / "runs" / name / "case.json"
 
 
 def control(name: str, runs: Path, out: Path, noise_free: bool, fresh: bool) -> dict:
@@ -125,28 +126,11 @@ def rows(name: str, report: dict, noise: str) -> list[dict]:
     return out
 
 
-def main(argv=None) -> int:
-    from gfid_moo.study.script import CaseProgress, run_case_process, study_parser
-
-    parser = study_parser(__doc__, ROOT / "results" / "control")
-    parser.add_argument("--case", default=None, help=argparse.SUPPRESS)  # identify one case, in this process
-    args = parser.parse_args(argv)
+def report(cases: dict[str, dict], args) -> None:
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.study.analysis import write_frame
 
-    if args.case is not None:
-        identify_case(args.case, args.evals, args.out / "runs" / args.case)
-        return 0
     start = time.perf_counter()
-    case_files = {name: args.out / "runs" / name / "case.json" for name in CASES}
-    todo = [name for name, case_file in case_files.items() if args.fresh or not (
-        case_file.exists() and json.loads(case_file.read_text())["settings"] == settings(name, args.evals))]
-    progress = CaseProgress("control: identify", len(todo))
-    for i, name in enumerate(todo):
-        progress.start(i + 1, name)
-        if not run_case_process(__file__, name, ["--out", str(args.out), "--evals", str(args.evals)]):
-            return 1
-    cases = {name: json.loads(case_file.read_text()) for name, case_file in case_files.items()}
     chosen = chosen_cases(cases)
     table, ratio_rows = [], []
     summary = {"path": {"kind": "test", "seed": PATH_SEED, "duration_s": DURATION_S}, "control_rate_hz": 1000.0,
@@ -195,8 +179,15 @@ def main(argv=None) -> int:
     print(pd.DataFrame(ratio_rows).to_string(index=False, float_format=lambda v: f"{v:.3g}"))
     print(json.dumps(summary["targets"], indent=1))
     print(f"{time.perf_counter() - start:.1f} s")
-    return 0
+
+
+def study():
+    from gfid_moo.study.cases import CaseStudy
+
+    return CaseStudy("control: identify", __doc__, ROOT / "results" / "control", cases=lambda args: {n: n for n in CASES},
+                     settings=settings, run=identify_case, report=report, isolation="process", script=__file__,
+                     run_file=case_file)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(study().main())

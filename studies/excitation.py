@@ -1,6 +1,7 @@
 """Planned excitation against random paths: the test error against robot time.
 
     python studies/excitation.py [--out results/excitation] [--evals 12000] [--seeds 10] [--workers 2] [--fresh]
+                                 [--only ur5_simulate ur5_coulomb_stribeck panda_simulate panda_coulomb_stribeck]
 
 Two arms of example-robot-data (UR5, Panda), each in two settings: `simulate`'s (the URDF's viscous friction,
 its sensor noise) and with Coulomb and Stribeck friction drawn as
@@ -24,7 +25,6 @@ import platform
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -64,14 +64,19 @@ def plan_friction(setting: str) -> tuple[str, ...]:
     return tuple(dict.fromkeys(t for terms in setting_fits(setting).values() for t in terms))
 
 
-def case_settings(name: str, setting: str, evals: int, seeds: int) -> dict:
+def arm_settings(args) -> dict[str, tuple[str, str]]:
+    return {f"{name}_{setting}": (name, setting) for name in ARMS for setting in SETTINGS}
+
+
+def case_settings(case: tuple[str, str], args) -> dict:
     """What a case's run depends on: the study's constants, the arm's friction draw and the code."""
     from real_robots import FRICTION_EPS, FRICTION_RANGES
 
     from gfid_moo.study.kept import run_settings
 
-    return run_settings([ROOT / "problems" / "real_arm.toml"], arm=name, setting=setting, evals=evals,
-                        seeds=seeds, friction_seed=ARMS[name],
+    name, setting = case
+    return run_settings([ROOT / "problems" / "real_arm.toml"], arm=name, setting=setting, evals=args.evals,
+                        seeds=args.seeds, friction_seed=ARMS[name],
                         friction_ranges=FRICTION_RANGES if setting != "simulate" else None,
                         friction_eps=FRICTION_EPS if setting != "simulate" else None, planned_s=PLANNED_S,
                         random_s=RANDOM_S, plan_s=PLAN_S, plan_friction=plan_friction(setting), dt_s=DT_S,
@@ -79,7 +84,12 @@ def case_settings(name: str, setting: str, evals: int, seeds: int) -> dict:
                         fls=[FLS_PATHS, FLS_EVALS] if setting != "simulate" else None)
 
 
-def run_case(name: str, setting: str, evals: int, seeds: int, folder: str) -> dict:
+def run_case(case: tuple[str, str], args) -> dict:
+    with tempfile.TemporaryDirectory() as folder:
+        return arm_run(*case, args.evals, args.seeds, folder)
+
+
+def arm_run(name: str, setting: str, evals: int, seeds: int, folder: str) -> dict:
     from threadpoolctl import threadpool_limits
 
     from gfid_moo.data.files import read_joint_data
@@ -188,33 +198,12 @@ def figure(table: pd.DataFrame, path: Path) -> None:
     save_figure(fig, path)
 
 
-def main(argv=None) -> int:
-    from gfid_moo.study.script import study_parser
-
-    parser = study_parser(__doc__, ROOT / "results" / "excitation", evals=12_000)
-    parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--only", nargs="*", default=None, choices=list(ARMS))
-    args = parser.parse_args(argv)
+def report(kept: dict[str, dict], args) -> None:
     from gfid_moo.atomic import write_text_atomic
     from gfid_moo.study.analysis import write_frame
-    from gfid_moo.study.kept import keep_run, kept_run
 
     start = time.perf_counter()
-    cases = [(name, setting) for name in (args.only or list(ARMS)) for setting in SETTINGS]
-    path = {case: args.out / "runs" / f"{case[0]}_{case[1]}.json" for case in cases}
-    settings = {case: case_settings(*case, args.evals, args.seeds) for case in cases}
-    kept = {case: kept_run(path[case], settings[case], args.fresh) for case in cases}
-    todo = [case for case in cases if kept[case] is None]
-    todo.sort(key=lambda case: case[1] == "simulate")  # the longest first
-    with tempfile.TemporaryDirectory() as folder, ProcessPoolExecutor(max_workers=args.workers) as pool:
-        futures = {case: pool.submit(run_case, *case, args.evals, args.seeds, folder) for case in todo}
-        for i, (case, future) in enumerate(futures.items()):
-            run = future.result()
-            print(f"[{time.strftime('%H:%M:%S')}] {i + 1}/{len(todo)} {run['arm']}, {run['setting']}: "
-                  f"{run['total_s']} s", file=sys.stderr, flush=True)
-            kept[case] = keep_run(path[case], settings[case], run)
-    runs = [kept[case] for case in cases]
+    runs = list(kept.values())
     table = errors_table([row for run in runs for row in run["rows"]])
     machine = f"{platform.machine()}, python {platform.python_version()}"
     write_frame(table, args.out / "errors", title=f"classical fit, mean relative RMS test error over joints [%] "
@@ -240,8 +229,24 @@ def main(argv=None) -> int:
     print(table.to_string(float_format=lambda v: f"{v:.4g}"))
     print(json.dumps(targets, indent=1))
     print(f"{time.perf_counter() - start:.1f} s")
-    return 0
+
+
+def options(parser) -> None:
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--workers", type=int, default=2)
+
+
+def simulate_last(name: str) -> bool:
+    return name.endswith("_simulate")
+
+
+def study():
+    from gfid_moo.study.cases import CaseStudy
+
+    return CaseStudy("excitation", __doc__, ROOT / "results" / "excitation", cases=arm_settings,
+                     settings=case_settings, run=run_case, report=report, evals=12_000, options=options,
+                     isolation="pool", order=simulate_last)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(study().main())

@@ -163,27 +163,27 @@ def figure(record: dict, path: Path) -> None:
     save_figure(fig, path)
 
 
-def main(argv=None) -> int:
-    from gfid_moo.study.script import study_parser
-
-    parser = study_parser(__doc__, ROOT / "results" / "real_robots")
-    args = parser.parse_args(argv)
-    from threadpoolctl import threadpool_limits
-
-    from gfid_moo.atomic import json_text, write_text_atomic
-    from gfid_moo.study.analysis import write_frame
-    from gfid_moo.study.kept import keep_run, kept_run, run_settings
+def case_settings(case: str, args) -> dict:
+    from gfid_moo.study.kept import run_settings
 
     inputs = [ROOT / "problems" / "real_arm.toml", DATA / "gen3.urdf",
               *(DATA / f"{name}.csv.gz" for name in TRAINING + TESTS)]
-    settings = run_settings(inputs, evals=args.evals, training=list(TRAINING), tests=list(TESTS),
-                            columns=COLUMNS, time_scale=TIME_SCALE)
-    path = args.out / "runs" / "kinova_gen3.json"
-    record = kept_run(path, settings, args.fresh)
-    if record is None:
-        print(f"[{time.strftime('%H:%M:%S')}] kinova_gen3", file=sys.stderr, flush=True)
-        with threadpool_limits(1):
-            record = keep_run(path, settings, run(args.evals))
+    return run_settings(inputs, evals=args.evals, training=list(TRAINING), tests=list(TESTS),
+                        columns=COLUMNS, time_scale=TIME_SCALE)
+
+
+def run_case(case: str, args) -> dict:
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        return run(args.evals)
+
+
+def report(runs: dict[str, dict], args) -> None:
+    from gfid_moo.atomic import json_text, write_text_atomic
+    from gfid_moo.study.analysis import write_frame
+
+    record = runs["kinova_gen3"]
     frame = table(record)
     write_frame(frame, args.out / "kinova_gen3", title=(
         f"Kinova Gen3, real logs: relative RMS test error per joint [%] (joint 7: no torque measurement), "
@@ -193,8 +193,15 @@ def main(argv=None) -> int:
     write_text_atomic(args.out / "kinova_gen3.json",
                       json_text({k: v for k, v in record.items() if k not in ("figure", "settings")}, indent=1) + "\n")
     print(frame.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
-    return 0
+
+
+def study():
+    from gfid_moo.study.cases import CaseStudy
+
+    return CaseStudy("kinova_gen3", __doc__, ROOT / "results" / "real_robots",
+                     cases=lambda args: {"kinova_gen3": "kinova_gen3"}, settings=case_settings, run=run_case,
+                     report=report)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(study().main())

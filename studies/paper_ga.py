@@ -18,8 +18,6 @@ from __future__ import annotations
 import json
 import platform
 import sys
-import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -57,10 +55,6 @@ def run_one(mode: str, seed: int, n_evals: int) -> dict:
     }
 
 
-def _run_file(out: Path, mode: str, seed: int) -> Path:
-    return out / "runs" / f"{mode}_seed{seed}.json"
-
-
 def run_key(mode: str, seed: int, n_evals: int) -> dict:
     """What a kept run must agree on: the problem file, the mode, seed and budget, and the package's numbers."""
     from gfid_moo.study.kept import run_settings
@@ -68,9 +62,25 @@ def run_key(mode: str, seed: int, n_evals: int) -> dict:
     return run_settings([ROOT / "problems" / MODES[mode]], mode=mode, seed=seed, n_evals=n_evals, pop_size=POP_SIZE)
 
 
-def _job(args) -> tuple[str, int, dict]:
-    mode, seed, n_evals = args
-    return mode, seed, run_one(mode, seed, n_evals)
+def budget(args) -> dict[str, int]:
+    return {"evolve": args.evolve_evals, "lsq": args.lsq_evals}
+
+
+def mode_seeds(args) -> dict[str, tuple[str, int]]:
+    return {f"{mode}_seed{seed}": (mode, seed) for mode in MODES for seed in range(args.seeds)}
+
+
+def case_settings(case: tuple[str, int], args) -> dict:
+    return run_key(*case, budget(args)[case[0]])
+
+
+def run_case(case: tuple[str, int], args) -> dict:
+    mode, seed = case
+    run = run_one(mode, seed, budget(args)[mode])
+    print(f"{mode} seed {seed}: best error {run['best_error_history'][-1][1]:.4g}, chosen "
+          f"{run['chosen_fls'] or 'constants only'}, worst test {max(run['test_percent']):.3g} % "
+          f"({run['seconds']:.0f} s)", flush=True)
+    return run
 
 
 def best_at(history, grid) -> np.ndarray:
@@ -152,39 +162,23 @@ def figure(runs: list[dict], target: float, path: Path) -> None:
     save_figure(fig, path)
 
 
-def main(argv=None) -> int:
-    from gfid_moo.study.script import study_parser
+def report(runs: dict[str, dict], args) -> None:
+    print(json.dumps(analyse(list(runs.values()), args.out), indent=2))
 
-    parser = study_parser(__doc__, ROOT / "results" / "paper_ga", evals=None)
+
+def options(parser) -> None:
     parser.add_argument("--seeds", type=int, default=11)
     parser.add_argument("--evolve-evals", type=int, default=300_000)
     parser.add_argument("--lsq-evals", type=int, default=5_000)
     parser.add_argument("--workers", type=int, default=2)
-    args = parser.parse_args(argv)
-    from gfid_moo.study.kept import keep_run, kept_run
 
-    budget = {"evolve": args.evolve_evals, "lsq": args.lsq_evals}
-    runs, todo = [], []
-    for mode in MODES:
-        for seed in range(args.seeds):
-            run = kept_run(_run_file(args.out, mode, seed), run_key(mode, seed, budget[mode]), args.fresh)
-            if run is not None:
-                runs.append(run)
-            else:
-                todo.append((mode, seed, budget[mode]))
-    start = time.perf_counter()
-    print(f"{len(runs)} runs kept, {len(todo)} to run on {args.workers} processes", flush=True)
-    with ProcessPoolExecutor(max(1, args.workers)) as pool:
-        for mode, seed, run in pool.map(_job, todo):
-            run = keep_run(_run_file(args.out, mode, seed), run_key(mode, seed, budget[mode]), run)
-            runs.append(run)
-            print(f"{mode} seed {seed}: best error {run['best_error_history'][-1][1]:.4g}, chosen "
-                  f"{run['chosen_fls'] or 'constants only'}, worst test {max(run['test_percent']):.3g} % "
-                  f"({run['seconds']:.0f} s; {time.perf_counter() - start:.0f} s so far)", flush=True)
-    summary = analyse(runs, args.out)
-    print(json.dumps(summary, indent=2))
-    return 0
+
+def study():
+    from gfid_moo.study.cases import CaseStudy
+
+    return CaseStudy("paper_ga", __doc__, ROOT / "results" / "paper_ga", cases=mode_seeds, settings=case_settings,
+                     run=run_case, report=report, evals=None, options=options, isolation="pool")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(study().main())

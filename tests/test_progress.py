@@ -29,25 +29,16 @@ def test_parallel_map_reports_every_item_in_order_and_keeps_the_results():
     assert seen == [(k, 5) for k in range(1, 6)]
 
 
-def test_a_studys_case_lines_count_the_cases_and_give_an_eta_once_one_is_done():
-    from gfid_moo.study.script import CaseProgress
+def test_a_studys_case_lines_count_the_runs_and_give_an_eta_once_one_is_done():
+    from gfid_moo.study.cases import CaseLines
 
     stream = io.StringIO()
-    progress = CaseProgress("study", 3, stream)
-    for position, name in enumerate(("a", "b", "c"), 1):
-        progress.start(position, name)
+    lines = CaseLines("study", 3, stream)
+    for name in ("a", "b", "c"):
+        lines.start(name)
     first, second, third = stream.getvalue().splitlines()
     assert first.endswith("study 1/3: a") and re.search(r"study 2/3: b, ETA \d+ min$", second)
     assert "3/3: c, ETA" in third
-
-
-def test_a_failed_case_process_is_reported_by_name(tmp_path, capsys):
-    from gfid_moo.study.script import run_case_process
-
-    script = tmp_path / "study.py"
-    script.write_text("import sys\nsys.exit(0 if sys.argv[2] == 'good' else 3)\n")
-    assert run_case_process(script, "good", []) and not run_case_process(script, "bad", [])
-    assert "study: case bad failed (status 3)" in capsys.readouterr().err
 
 
 def main_job_with(monkeypatch, tmp_path, scripts: dict[str, str]):

@@ -15,7 +15,6 @@ from pathlib import Path
 
 from gfid_moo.search.settings import SearchSettings
 from gfid_moo.study.kept import keep_run, kept_run
-from gfid_moo.study.script import study_parser
 
 ISOLATIONS = ("inline", "process", "pool")
 
@@ -53,7 +52,14 @@ class CaseStudy:
             raise ValueError("isolation 'process' needs the study's script")
 
     def parser(self) -> argparse.ArgumentParser:
-        parser = study_parser(self.description, self.out, self.evals)
+        """--out, --evals (the budget of every search, unless evals is None), --fresh, --only and the study's own."""
+        parser = argparse.ArgumentParser(description=self.description,
+                                         formatter_class=argparse.RawDescriptionHelpFormatter)
+        parser.add_argument("--out", type=Path, default=self.out, help="output folder (default: %(default)s)")
+        if self.evals is not None:
+            parser.add_argument("--evals", type=int, default=self.evals,
+                                help="budget of every search (default: %(default)s)")
+        parser.add_argument("--fresh", action="store_true", help="make the runs again, kept or not")
         parser.add_argument("--only", nargs="+", default=None, metavar="CASE", help="make only these cases' runs")
         parser.add_argument("--case", default=None, help=argparse.SUPPRESS)  # one case, in this process
         if self.options is not None:
@@ -91,14 +97,15 @@ class CaseStudy:
         return int(self.report(runs, args) or 0)
 
     def _make(self, name: str, case, args) -> dict:
-        return keep_run(self.run_file(args.out, name), self.settings(case, args), self.run(case, args))
+        return make_run(self.run, self.settings, self.run_file(args.out, name), case, args)
 
     def _made(self, todo: list[str], cases: dict, argv: list[str], args):
         """(name, record or None if it failed) of every run to make, as they finish."""
         line = CaseLines(self.label, len(todo))
         if self.isolation == "pool" and todo:
             with ProcessPoolExecutor(max(1, int(getattr(args, "workers", 1)))) as pool:
-                futures = {name: pool.submit(self._make, name, cases[name], args) for name in todo}
+                futures = {name: pool.submit(make_run, self.run, self.settings, self.run_file(args.out, name),
+                                             cases[name], args) for name in todo}
                 for name, future in futures.items():
                     record = future.result()
                     line.done(name)
@@ -112,6 +119,11 @@ class CaseStudy:
             done = subprocess.run([sys.executable, str(self.script), *argv, "--case", name])
             record = kept_run(self.run_file(args.out, name), self.settings(cases[name], args))
             yield name, record if done.returncode == 0 else None
+
+
+def make_run(run, settings, path: Path, case, args) -> dict:
+    """The case's run, kept at `path` with its settings."""
+    return keep_run(path, settings(case, args), run(case, args))
 
 
 class CaseLines:
