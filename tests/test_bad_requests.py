@@ -261,8 +261,8 @@ def test_a_checkpoint_is_refused_when_resumed_with_another_urdf(tmp_path, capsys
     (lambda s: s["functions"]["D12"].update(constant=True), "functions.D12.constant"),
     (lambda s: s["functions"]["D12"].update(constant="5.43"), "functions.D12.constant"),
     (lambda s: s["structure"].update(n_joints="4"), "structure.n_joints"),
-    (lambda s: s["inputs"].update(q_lower=[str(v) for v in s["inputs"]["q_lower"]]), "inputs.q_lower"),
-    (lambda s: s["inputs"].update(mfs_per_input=[True]), "inputs.mfs_per_input"),
+    (lambda s: s["inputs"].update(q_lower=[str(v) for v in s["inputs"]["q_lower"]]), "inputs.q_lower[0]"),
+    (lambda s: s["inputs"].update(mfs_per_input=[True]), "inputs.mfs_per_input[0]"),
     (lambda s: s["structure"].update(label=3), "structure.label"),
 ])
 def test_a_model_file_value_of_the_wrong_type_is_refused_naming_the_key(tmp_path, capsys, scara_model, change, key):

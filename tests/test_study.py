@@ -276,10 +276,10 @@ def test_the_mf_figure_draws_any_model(tmp_path, make):
 
 # ---- run files with valid keys but bad contents ------------------------------
 BAD_CONTENTS = {
-    "a string in history": ("history", [[100, [["a", "b"]]]], "history[0] front"),
+    "a string in history": ("history", [[100, [["a", "b"]]]], "key 'history[0][1][0][0]' must be a number"),
     "history not pairs": ("history", [1, 2], "history[0]"),
-    "strings in F": ("F", [["x", "y"]], "F must be"),
-    "booleans in F": ("F", [[True, False]], "F must be"),
+    "strings in F": ("F", [["x", "y"]], "key 'F[0][0]' must be a number"),
+    "booleans in F": ("F", [[True, False]], "key 'F[0][0]' must be a number"),
     "F of the wrong width": ("F", [[1.0, 2.0, 3.0]], "F must be a (n, 2)"),
     "chosen a string": ("chosen", "0", "chosen"),
     "n_eval a float": ("n_eval", 1.5, "n_eval"),
@@ -323,5 +323,5 @@ def test_a_run_file_with_a_string_in_history_is_redone_and_the_analysis_does_not
     analysis = analyse(study, tmp_path)  # the bad file is left out, not an error
     assert analysis.missing == ["zdt1__nsga2__seed0"] and len(analysis.runs) == 1
     again = run_study(study, tmp_path, scheduler="serial", progress=False)
-    assert [p for p, _ in again.corrupt] == [path] and "history[0] front" in again.corrupt[0][1]
+    assert [p for p, _ in again.corrupt] == [path] and "history[0][1][0][0]" in again.corrupt[0][1]
     assert again.ran == ["zdt1__nsga2__seed0"] and path.read_bytes() == good

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -13,13 +14,95 @@ from gfid_moo.greybox.fuzzy_model import FuzzyGreyBoxLayout, FuzzyGreyBoxModel
 from gfid_moo.greybox.rigid_body import RigidBody, embedded_spec, urdf_digest
 from gfid_moo.greybox.structure import GreyBoxStructure, StructureError
 from gfid_moo.errors import GfidMooError, UsageError
+from gfid_moo.schema import entry, read, write
 
 
 FORMAT = "gfid_moo.fuzzy_greybox_model/1"
+EQUATION = "D(q) = constant + scale * FLS(x), x = 2 (q - q_lower) / (q_upper - q_lower) - 1"
 
 
 class ModelFileError(GfidMooError, ValueError):
     """A model file that is corrupt, incomplete or does not fit the data it is used with."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class MembershipEntry:
+    input: str = entry("the input the MF is on: q_j or dq_j")
+    mf: int = entry("which of the input's MFs, from 1", low=1)
+    centre: float = entry("the Gaussian's centre, on the input scaled to [-1, 1]")
+    spread: float = entry("the Gaussian's spread, on the scaled input")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RuleEntry:
+    premise: dict[str, int] = entry("the MF (from 1) of each input of the FLS", key="if")
+    weight: float = entry("the rule's weight")
+    then: dict[str, float] = entry("the first-order consequent: bias and one coefficient per input")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FLSEntry:
+    scale: float = entry("the FLS's output times scale is added to the constant")
+    inputs: list[str] = entry("the inputs the FLS depends on")
+    mfs: list[MembershipEntry] = entry("the MFs switched on")
+    rules: list[RuleEntry] = entry("the active rules")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FunctionEntry:
+    constant: float = entry("the unknown's constant (eq. 5)")
+    fls: FLSEntry | None = entry("its FLS term, or null", default=None)
+
+
+@dataclass(frozen=True, kw_only=True)
+class URDFEntry:
+    name: str | None = entry("the URDF's name (default: the backbone's robot)", default=None, omit_none=True)
+    text: str = entry("the URDF itself")
+    sha256: str = entry("the digest of text")
+    locked_joints: list[str] = entry("joints locked in the backbone", default=[])
+
+
+@dataclass(frozen=True, kw_only=True)
+class RigidBodyEntry:
+    robot: str = entry("the backbone's robot: a name of gfid_moo.robots or a URDF")
+    columns: list[int] = entry("its base columns of the rigid-body regressor (the B_i)", nonempty=True, low=0)
+    parameters: list[str] = entry("the inertial parameters of those columns", default=[])
+    urdf: URDFEntry | None = entry("the URDF, so that no file is needed", default=None, omit_none=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class StructureEntry:
+    label: str = entry("the structure's name", default="model")
+    n_joints: int = entry("joints p", low=1)
+    velocity_terms: str = entry("independent or christoffel (eq. 3)", default="independent")
+    unknowns: list[str] = entry("the unknowns D_i of eqs. (1)-(3)", nonempty=True)
+    rigid_body: RigidBodyEntry | None = entry("the rigid-body backbone, if any", default=None, omit_none=True)
+    fls_only: list[str] | None = entry("unknowns without a constant (residual terms)", default=None, omit_none=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class InputsEntry:
+    joints: list[str] = entry("the FLS inputs shared by the candidates", nonempty=True)
+    q_lower: list[float] = entry("each joint's lower limit of the scaling to [-1, 1]", nonempty=True)
+    q_upper: list[float] = entry("each joint's upper limit", nonempty=True)
+    mfs_per_input: list[int] = entry("MFs per input", nonempty=True, low=1, high=MAX_MFS)
+    per_candidate: dict[str, list[str]] | None = entry("each candidate's own inputs", default=None, omit_none=True)
+    dq_lower: list[float] | None = entry("each joint's lower velocity limit of the scaling", default=None,
+                                         omit_none=True)
+    dq_upper: list[float] | None = entry("each joint's upper velocity limit", default=None, omit_none=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ModelFile:
+    """A model file: eq. (1)-(3)'s unknowns, each a constant plus an optional FLS term."""
+
+    format: str = entry(f"always {FORMAT}")
+    equation: str = entry("how a function is evaluated", default=EQUATION)
+    structure: StructureEntry = entry("the grey-box structure")
+    fls_candidates: list[str] = entry("the unknowns that may have an FLS", nonempty=True)
+    inputs: InputsEntry = entry("the FLS inputs")
+    functions: dict[str, FunctionEntry] = entry("each unknown's function")
+    meta: dict = entry("what the model was made from (free form)", default={})
 
 
 def constant_model(structure: GreyBoxStructure, constants, q_lower, q_upper) -> FuzzyGreyBoxModel:
@@ -48,230 +131,151 @@ def constant_model(structure: GreyBoxStructure, constants, q_lower, q_upper) -> 
 
 
 def model_to_dict(model: FuzzyGreyBoxModel, meta: dict | None = None) -> dict:
+    return write(model_file(model, meta))
+
+
+def model_file(model: FuzzyGreyBoxModel, meta: dict | None = None) -> ModelFile:
     layout, tsk, fls = model.layout, model.layout.tsk, model.fls
     functions = {}
     candidate_of = {u: c for c, u in enumerate(layout.candidates)}
     for u, name in enumerate(layout.structure.names):
-        entry = {"constant": float(model.constants[u]), "fls": None}
-        c = candidate_of.get(u)
+        c, term = candidate_of.get(u), None
         if c is not None and model.fls_on[c]:
             inputs = layout.input_names(c)
             relevant = fls.input_relevant[c]
-            mfs = [
-                {"input": inputs[i], "mf": j + 1, "centre": float(fls.centres[c, i, j]),
-                 "spread": float(fls.spreads[c, i, j])}
-                for i in range(tsk.n_inputs) for j in range(tsk.n_mfs[i]) if fls.mf_on[c, i, j]
-            ]
+            mfs = [MembershipEntry(input=inputs[i], mf=j + 1, centre=float(fls.centres[c, i, j]),
+                                   spread=float(fls.spreads[c, i, j]))
+                   for i in range(tsk.n_inputs) for j in range(tsk.n_mfs[i]) if fls.mf_on[c, i, j]]
             rules = []
             for rule in np.flatnonzero(fls.rule_active[c]):
-                grid = tsk.rule_grid[rule]
-                cons = fls.consequents[c, rule]
-                rules.append({
-                    "if": {inputs[i]: int(grid[i]) + 1 for i in range(tsk.n_inputs) if relevant[i]},
-                    "weight": float(fls.rule_weight[c, rule]),
-                    "then": {"bias": float(cons[0]), **{inputs[i]: float(cons[i + 1])
-                                                        for i in range(tsk.n_inputs) if relevant[i]}},
-                })
-            entry["fls"] = {"scale": float(layout.output_scale[c]),
-                            "inputs": [inputs[i] for i in range(tsk.n_inputs) if relevant[i]],
-                            "mfs": mfs, "rules": rules}
-        functions[name] = entry
-    return {
-        "format": FORMAT,
-        "equation": "D(q) = constant + scale * FLS(x), x = 2 (q - q_lower) / (q_upper - q_lower) - 1",
-        "structure": {"label": layout.structure.label, "n_joints": layout.structure.n_joints,
-                      "velocity_terms": layout.structure.velocity_terms, "unknowns": layout.structure.names,
-                      **_rigid_body_entry(layout.structure)},
-        "fls_candidates": layout.candidate_names,
-        "inputs": _inputs_entry(layout),
-        "functions": functions,
-        "meta": meta or {},
-    }
+                grid, cons = tsk.rule_grid[rule], fls.consequents[c, rule]
+                rules.append(RuleEntry(
+                    premise={inputs[i]: int(grid[i]) + 1 for i in range(tsk.n_inputs) if relevant[i]},
+                    weight=float(fls.rule_weight[c, rule]),
+                    then={"bias": float(cons[0]), **{inputs[i]: float(cons[i + 1])
+                                                     for i in range(tsk.n_inputs) if relevant[i]}}))
+            term = FLSEntry(scale=float(layout.output_scale[c]),
+                            inputs=[inputs[i] for i in range(tsk.n_inputs) if relevant[i]], mfs=mfs, rules=rules)
+        functions[name] = FunctionEntry(constant=float(model.constants[u]), fls=term)
+    structure = layout.structure
+    rigid_body = _rigid_body_entry(structure)
+    return ModelFile(
+        format=FORMAT,
+        structure=StructureEntry(label=structure.label, n_joints=structure.n_joints,
+                                 velocity_terms=structure.velocity_terms, unknowns=list(structure.names),
+                                 rigid_body=rigid_body,
+                                 fls_only=None if rigid_body is None else list(structure.fls_only)),
+        fls_candidates=list(layout.candidate_names), inputs=_inputs_entry(layout), functions=functions,
+        meta=meta or {})
 
 
-def _inputs_entry(layout: FuzzyGreyBoxLayout) -> dict:
+def _inputs_entry(layout: FuzzyGreyBoxLayout) -> InputsEntry:
     """The FLS inputs (shared, or per candidate), their ranges and MF counts."""
-    entry = {"joints": layout.input_names(0), "q_lower": layout.q_lower.tolist(), "q_upper": layout.q_upper.tolist(),
-             "mfs_per_input": list(layout.tsk.n_mfs)}
-    if layout.candidate_inputs is not None:
-        entry["per_candidate"] = {name: layout.input_names(c) for c, name in enumerate(layout.candidate_names)}
-    if layout.dq_lower is not None:
-        entry.update(dq_lower=layout.dq_lower.tolist(), dq_upper=layout.dq_upper.tolist())
-    return entry
+    per_candidate = None if layout.candidate_inputs is None else {
+        name: layout.input_names(c) for c, name in enumerate(layout.candidate_names)}
+    dq = (None, None) if layout.dq_lower is None else (layout.dq_lower.tolist(), layout.dq_upper.tolist())
+    return InputsEntry(joints=layout.input_names(0), q_lower=layout.q_lower.tolist(), q_upper=layout.q_upper.tolist(),
+                       mfs_per_input=list(layout.tsk.n_mfs), per_candidate=per_candidate, dq_lower=dq[0],
+                       dq_upper=dq[1])
 
 
-def _rigid_body_entry(structure: GreyBoxStructure) -> dict:
+def _rigid_body_entry(structure: GreyBoxStructure) -> RigidBodyEntry | None:
     """The backbone's robot and base columns (the B_i of the unknowns), if the structure has one."""
     if structure.rigid_body is None:
-        return {}
+        return None
     urdf = structure.rigid_body.urdf()
-    entry = {"robot": structure.rigid_body.robot if urdf is None else urdf["name"],
-             "columns": list(structure.rigid_body.columns), "parameters": list(structure.rigid_body.column_names)}
-    if urdf is not None:
-        entry["urdf"] = urdf
-    return {"rigid_body": entry, "fls_only": list(structure.fls_only)}
+    return RigidBodyEntry(robot=structure.rigid_body.robot if urdf is None else urdf["name"],
+                          columns=list(structure.rigid_body.columns),
+                          parameters=list(structure.rigid_body.column_names),
+                          urdf=None if urdf is None else URDFEntry(**urdf))
 
 
-def _rigid_body_of(st: dict, source: str) -> RigidBody | None:
+def _rigid_body_of(entry: RigidBodyEntry | None, source: str) -> RigidBody | None:
     """The backbone a model file names, checked against the robot it is rebuilt from."""
-    entry = st.get("rigid_body")
     if entry is None:
         return None
-    robot = _string(_require(entry, "robot", source), source, "structure.rigid_body.robot")
-    urdf = entry.get("urdf")
-    if urdf is not None:  # the URDF travels with the model: no file needed
-        text = _require(urdf, "text", source)
-        if not isinstance(text, str) or urdf_digest(text) != _require(urdf, "sha256", source):
+    robot = entry.robot
+    if entry.urdf is not None:  # the URDF travels with the model: no file needed
+        if urdf_digest(entry.urdf.text) != entry.urdf.sha256:
             raise ModelFileError(f"{source}: key 'structure.rigid_body.urdf.text' does not match its sha256: "
                                  "the URDF in the model file was changed")
-        locked = urdf.get("locked_joints", [])
-        if not isinstance(locked, list) or not all(isinstance(n, str) for n in locked):
-            raise ModelFileError(f"{source}: key 'structure.rigid_body.urdf.locked_joints' must list joint names")
-        robot = embedded_spec(str(urdf.get("name", robot)), text, tuple(locked))
+        robot = embedded_spec(entry.urdf.name or robot, entry.urdf.text, tuple(entry.urdf.locked_joints))
     rigid_body = RigidBody.of(robot)
-    columns = [_integer(c, source, "structure.rigid_body.columns") for c in _list(entry, "columns", source,
-                                                                                  "structure.rigid_body.columns")]
-    if list(rigid_body.columns) != columns:
+    if list(rigid_body.columns) != entry.columns:
         raise ModelFileError(f"{source}: the base columns of robot {rigid_body.robot!r} are "
-                             f"{list(rigid_body.columns)}, the model was identified with {entry['columns']}")
+                             f"{list(rigid_body.columns)}, the model was identified with {entry.columns}")
     return rigid_body
 
 
-def _require(mapping, key, where):
-    if not isinstance(mapping, dict) or key not in mapping:
-        raise ModelFileError(f"{where}: missing key {key!r}")
-    return mapping[key]
-
-
-def _list(mapping, key, source, where) -> list:
-    value = _require(mapping, key, source)
-    if not isinstance(value, list) or not value:
-        raise ModelFileError(f"{source}: key {where!r} must be a non-empty list, got {value!r}")
-    return value
-
-
-def _number(value, source: str, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):  # json: true is a bool, "5.43" a string
-        raise ModelFileError(f"{source}: key {where!r} must be a number, got {value!r}")
-    return float(value)
-
-
-def _integer(value, source: str, where: str, low: int | None = None, high: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or (low is not None and not low <= value <= high):
-        bounds = "" if low is None else f" in [{low}, {high}]"
-        raise ModelFileError(f"{source}: key {where!r} must be an integer{bounds}, got {value!r}")
-    return value
-
-
-def _string(value, source: str, where: str) -> str:
-    if not isinstance(value, str):
-        raise ModelFileError(f"{source}: key {where!r} must be a string, got {value!r}")
-    return value
-
-
-def _strings(values, source: str, where: str) -> list:
-    if not isinstance(values, list):
-        raise ModelFileError(f"{source}: key {where!r} must be a list of names, got {values!r}")
-    return [_string(v, source, where) for v in values]
-
-
-def _numbers(values: list, source: str, where: str) -> np.ndarray:
-    return np.array([_number(v, source, where) for v in values], dtype=float)
-
-
-def _check_fls_inputs(fls: dict, allowed, source: str, where: str) -> None:
+def _check_fls_inputs(fls: FLSEntry, allowed, source: str, where: str) -> None:
     """An FLS's "inputs" are inputs of its candidate (`allowed`), those its MFs are on and that each rule's
     "if" and "then" name."""
-    missing = [key for key in ("inputs", "mfs", "rules") if key not in fls]
-    if missing:
-        raise ModelFileError(f"{source}: missing key '{where}.{missing[0]}'")
-    inputs = set(_strings(fls["inputs"], source, f"{where}.inputs"))
+    inputs = set(fls.inputs)
     if not inputs <= set(allowed):
         raise ModelFileError(f"{source}: key '{where}.inputs': {sorted(inputs)} must be inputs of {list(allowed)}")
-    for key in ("mfs", "rules"):
-        if not isinstance(fls[key], list) or not all(isinstance(item, dict) for item in fls[key]):
-            raise ModelFileError(f"{source}: key '{where}.{key}' must be a list of objects, got {fls[key]!r}")
-    used = {mf.get("input") for mf in fls["mfs"]}
+    used = {mf.input for mf in fls.mfs}
     if used != inputs:
         raise ModelFileError(f"{source}: key '{where}.inputs': {sorted(inputs)} are not the inputs of its MFs "
                              f"{sorted(used, key=str)}")
-    for k, rule in enumerate(fls["rules"]):
-        for key, names in (("if", inputs), ("then", inputs | {"bias"})):
-            part = rule.get(key)
-            if not isinstance(part, dict) or set(part) != names:
+    for k, rule in enumerate(fls.rules):
+        for key, part, names in (("if", rule.premise, inputs), ("then", rule.then, inputs | {"bias"})):
+            if set(part) != names:
                 raise ModelFileError(f"{source}: key '{where}.rules[{k}].{key}' must name {sorted(names)} "
                                      f"(the FLS's inputs), got {part!r}")
 
 
-def _check_finite(value, source: str, where: str = "") -> None:
-    """Every number below `value` is finite (json reads NaN, Infinity and 1e999 without complaint)."""
-    if isinstance(value, dict):
-        for key, item in value.items():
-            _check_finite(item, source, f"{where}.{key}" if where else str(key))
-    elif isinstance(value, list):
-        for i, item in enumerate(value):
-            _check_finite(item, source, f"{where}[{i}]")
-    elif isinstance(value, float) and not np.isfinite(value):
-        raise ModelFileError(f"{source}: key {where!r}: {value} is not a finite number")
+def _within(value: int, high: int, source: str, where: str) -> int:
+    if not 1 <= value <= high:
+        raise ModelFileError(f"{source}: key {where!r} must be an integer in [1, {high}], got {value!r}")
+    return value
 
 
 def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
-    if _require(spec, "format", source) != FORMAT:
+    if not isinstance(spec, dict) or "format" not in spec:
+        raise ModelFileError(f"{source}: missing key 'format'")
+    if spec["format"] != FORMAT:
         raise ModelFileError(f"{source}: format {spec['format']!r} is not {FORMAT!r}")
-    _check_finite({k: v for k, v in spec.items() if k != "meta"}, source)
-    st = _require(spec, "structure", source)
+    file = read(ModelFile, spec, source, error=ModelFileError)
+    st, inputs = file.structure, file.inputs
     try:
-        structure = GreyBoxStructure.from_names(
-            _integer(_require(st, "n_joints", source), source, "structure.n_joints"),
-            _strings(_list(st, "unknowns", source, "structure.unknowns"), source, "structure.unknowns"),
-            _string(st.get("label", "model"), source, "structure.label"),
-            _string(st.get("velocity_terms", "independent"), source, "structure.velocity_terms"),
-            _rigid_body_of(st, source), _strings(st.get("fls_only", []), source, "structure.fls_only"))
-        inputs = _require(spec, "inputs", source)
-        joint_names = _list(inputs, "joints", source, "inputs.joints")
+        structure = GreyBoxStructure.from_names(st.n_joints, st.unknowns, st.label, st.velocity_terms,
+                                                _rigid_body_of(st.rigid_body, source), st.fls_only or [])
         p = structure.n_joints
         allowed = [f"q{j + 1}" for j in range(p)] + [f"dq{j + 1}" for j in range(p)]
 
         def signals(names, where):
-            if (not isinstance(names, list) or not all(isinstance(n, str) and n in allowed for n in names)
-                    or len(set(names)) < len(names)):
+            if not all(n in allowed for n in names) or len(set(names)) < len(names):
                 raise ModelFileError(f"{source}: key {where!r}: {names!r} must be distinct names of {allowed}")
             return tuple(allowed.index(n) for n in names)
 
-        shared = signals(joint_names, "inputs.joints")
+        shared = signals(inputs.joints, "inputs.joints")
         input_joints = tuple(j % p for j in shared)
-        q_lower = _numbers(_list(inputs, "q_lower", source, "inputs.q_lower"), source, "inputs.q_lower")
-        q_upper = _numbers(_list(inputs, "q_upper", source, "inputs.q_upper"), source, "inputs.q_upper")
-        n_mfs = tuple(_integer(k, source, "inputs.mfs_per_input")
-                      for k in _list(inputs, "mfs_per_input", source, "inputs.mfs_per_input"))
-        if len(n_mfs) != len(joint_names) or not all(1 <= k <= MAX_MFS for k in n_mfs):
-            # the rule grid is their product: bounded before anything is allocated
+        q_lower, q_upper = np.array(inputs.q_lower), np.array(inputs.q_upper)
+        n_mfs = tuple(inputs.mfs_per_input)
+        if len(n_mfs) != len(inputs.joints):  # the rule grid is their product: bounded before anything is allocated
             raise ModelFileError(f"{source}: key 'inputs.mfs_per_input': {list(n_mfs)} must be one integer in "
-                                 f"[1, {MAX_MFS}] per input joint ({len(joint_names)})")
-        names = _list(spec, "fls_candidates", source, "fls_candidates")
-        if not all(isinstance(n, str) for n in names) or len(set(names)) < len(names):
+                                 f"[1, {MAX_MFS}] per input joint ({len(inputs.joints)})")
+        names = file.fls_candidates
+        if len(set(names)) < len(names):
             raise ModelFileError(f"{source}: key 'fls_candidates': {names!r} must be distinct unknown names")
         candidates = tuple(structure.index(n) for n in names)
-        per_candidate = inputs.get("per_candidate")
+        per_candidate = inputs.per_candidate
         candidate_inputs = (shared,) * len(names) if any(j >= p for j in shared) else None
         if per_candidate is not None:
-            if not isinstance(per_candidate, dict) or sorted(per_candidate) != sorted(names):
+            if sorted(per_candidate) != sorted(names):
                 raise ModelFileError(f"{source}: key 'inputs.per_candidate' must give the inputs of {names}")
             candidate_inputs = tuple(signals(per_candidate[n], f"inputs.per_candidate.{n}") for n in names)
-        dq_bounds = [_numbers(_list(inputs, k, source, f"inputs.{k}"), source, f"inputs.{k}") if k in inputs else None
-                     for k in ("dq_lower", "dq_upper")]
-        if dq_bounds[0] is not None and not (dq_bounds[0].shape == dq_bounds[1].shape == (p,)
-                                             and (dq_bounds[1] > dq_bounds[0]).all()):
+        dq_bounds = [None if b is None else np.array(b) for b in (inputs.dq_lower, inputs.dq_upper)]
+        if (dq_bounds[0] is None) != (dq_bounds[1] is None) or (dq_bounds[0] is not None and not (
+                dq_bounds[0].shape == dq_bounds[1].shape == (p,) and (dq_bounds[1] > dq_bounds[0]).all())):
             raise ModelFileError(f"{source}: keys 'inputs.dq_lower', 'inputs.dq_upper' must give {p} ranges, upper > lower")
-        layout_names = [per_candidate[n] if per_candidate else joint_names for n in names]
-        functions = _require(spec, "functions", source)
-        if not isinstance(functions, dict) or not all(isinstance(f, dict) for f in functions.values()):
-            raise ModelFileError(f"{source}: key 'functions' must map each unknown to {{constant, fls}}")
+        layout_names = [per_candidate[n] if per_candidate else inputs.joints for n in names]
+        functions = file.functions
         missing = [n for n in structure.names if n not in functions]
         if missing:
             raise ModelFileError(f"{source}: functions miss {missing}")
-        if q_lower.shape != (structure.n_joints,) or q_upper.shape != (structure.n_joints,):
-            raise ModelFileError(f"{source}: q_lower/q_upper must have {structure.n_joints} entries")
+        if q_lower.shape != (p,) or q_upper.shape != (p,):
+            raise ModelFileError(f"{source}: q_lower/q_upper must have {p} entries")
         if not (q_upper > q_lower).all():
             raise ModelFileError(f"{source}: key 'inputs.q_upper' must exceed 'inputs.q_lower' for every joint")
         tsk = TSKLayout(n_mfs, -np.ones(len(n_mfs)), np.ones(len(n_mfs)))
@@ -280,33 +284,27 @@ def model_from_dict(spec: dict, source: str = "<model>") -> FuzzyGreyBoxModel:
         mf_on = np.zeros((n_c, n, kmax), bool)
         weights, consequents = np.zeros((n_c, m)), np.zeros((n_c, m, n + 1))
         scale, fls_on = np.ones(n_c), np.zeros(n_c, bool)
-        constants = np.array([_number(_require(functions[name], "constant", source), source,
-                                      f"functions.{name}.constant") for name in structure.names])
+        constants = np.array([functions[name].constant for name in structure.names])
         for c, u in enumerate(candidates):
             position = {name: i for i, name in enumerate(layout_names[c])}
-            fls, where = functions[structure.names[u]].get("fls"), f"functions.{structure.names[u]}.fls"
+            fls, where = functions[structure.names[u]].fls, f"functions.{structure.names[u]}.fls"
             if fls is None:
                 continue
-            if not isinstance(fls, dict):
-                raise ModelFileError(f"{source}: key {where!r} must be an object or null, got {fls!r}")
             _check_fls_inputs(fls, position, source, where)
-            fls_on[c], scale[c] = True, _number(_require(fls, "scale", source), source, f"{where}.scale")
-            for k, mf in enumerate(fls["mfs"]):
-                i = position[mf["input"]]
-                j = _integer(mf.get("mf"), source, f"{where}.mfs[{k}].mf", 1, n_mfs[i]) - 1
-                centres[c, i, j] = _number(mf.get("centre"), source, f"{where}.mfs[{k}].centre")
-                spreads[c, i, j] = _number(mf.get("spread"), source, f"{where}.mfs[{k}].spread")
-                mf_on[c, i, j] = True
-            for k, rule in enumerate(fls["rules"]):
+            fls_on[c], scale[c] = True, fls.scale
+            for k, mf in enumerate(fls.mfs):
+                i = position[mf.input]
+                j = _within(mf.mf, n_mfs[i], source, f"{where}.mfs[{k}].mf") - 1
+                centres[c, i, j], spreads[c, i, j], mf_on[c, i, j] = mf.centre, mf.spread, True
+            for k, rule in enumerate(fls.rules):
                 index = [0] * n
-                for name, j in rule["if"].items():
-                    index[position[name]] = _integer(j, source, f"{where}.rules[{k}].if.{name}", 1,
-                                                     n_mfs[position[name]]) - 1
+                for name, j in rule.premise.items():
+                    index[position[name]] = _within(j, n_mfs[position[name]], source,
+                                                    f"{where}.rules[{k}].if.{name}") - 1
                 flat = int(np.ravel_multi_index(index, n_mfs))
-                weights[c, flat] = _number(rule.get("weight"), source, f"{where}.rules[{k}].weight")
-                for name, value in rule["then"].items():
-                    consequents[c, flat, 0 if name == "bias" else position[name] + 1] = _number(
-                        value, source, f"{where}.rules[{k}].then.{name}")
+                weights[c, flat] = rule.weight
+                for name, value in rule.then.items():
+                    consequents[c, flat, 0 if name == "bias" else position[name] + 1] = value
         layout = FuzzyGreyBoxLayout(structure, candidates, input_joints, q_lower, q_upper, tsk, scale,
                                     candidate_inputs, *dq_bounds)
         population = TSKPopulation(tsk, centres, spreads, mf_on, weights, consequents)

@@ -24,8 +24,9 @@ from pymoo.core.problem import Problem
 
 from gfid_moo.atomic import check_output_dir
 from gfid_moo.study.definition import PYMOO_PREFIX, ProblemRef, RunSpec, StudyDefinition, load_study
+from gfid_moo.schema import write
 from gfid_moo.study.run_file import (  # noqa: F401 (read_run, RunFileError: part of the runner's API)
-    RUN_FORMAT, RunFileError, read_run, run_path, timing_path, write_json_atomic,
+    RUN_FORMAT, RunFile, RunFileError, StructureMax, TestPreview, read_run, run_path, timing_path, write_json_atomic,
 )
 from gfid_moo.errors import GfidMooError
 
@@ -101,29 +102,27 @@ def run_one(spec: RunSpec) -> dict:
         if test is not None and result.model is not None:
             predicted = result.model.predict(test)
             keep = test.t_s - test.t_s[0] <= PREVIEW_S
-            preview = {"rel_rms_percent": relative_rms_percent(predicted, test.tau).tolist(),
-                       "t_s": test.t_s[keep].tolist(), "tau": test.tau[keep].tolist(),
-                       "predicted": predicted[keep].tolist()}
+            preview = TestPreview(rel_rms_percent=relative_rms_percent(predicted, test.tau).tolist(),
+                                  t_s=test.t_s[keep].tolist(), tau=test.tau[keep].tolist(),
+                                  predicted=predicted[keep].tolist())
     if spec.problem.is_pymoo:
         objectives = [f"f{i + 1}" for i in range(problem.n_obj)]
         log_objectives, structure_max = [], None
     else:
         tsk, n_c = problem.layout.tsk, len(problem.layout.candidates)
         objectives, log_objectives = ["error", "mfs_ratio", "rules_ratio"], [0]
-        structure_max = {"mfs": int(n_c * tsk.max_n_mfs), "rules": int(n_c * tsk.max_n_rules)}
+        structure_max = StructureMax(mfs=int(n_c * tsk.max_n_mfs), rules=int(n_c * tsk.max_n_rules))
     history, last = [], None
     for n_eval, front in result.history:  # keep the generations where the archive front changed
         if front is not None and (last is None or not np.array_equal(front, last)):
             history.append([int(n_eval), _sorted(front).tolist()])
             last = front
     order = np.lexsort(result.F.T[::-1])
-    return {
-        "format": RUN_FORMAT, "name": spec.name, "settings": spec.settings(), "objectives": objectives,
-        "log_objectives": log_objectives, "structure_max": structure_max, "n_eval": int(result.n_eval),
-        "F": result.F[order].tolist(), "chosen": int(np.flatnonzero(order == result.chosen)[0]),
-        "history": history, "test": preview,
-        "model": None if result.model is None else model_to_dict(result.model),
-    }
+    return write(RunFile(
+        format=RUN_FORMAT, name=spec.name, settings=spec.settings(), objectives=objectives,
+        log_objectives=log_objectives, structure_max=structure_max, n_eval=int(result.n_eval),
+        F=result.F[order].tolist(), chosen=int(np.flatnonzero(order == result.chosen)[0]),
+        history=history, test=preview, model=None if result.model is None else model_to_dict(result.model)))
 
 
 def _sorted(F: np.ndarray) -> np.ndarray:
