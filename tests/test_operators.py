@@ -256,3 +256,22 @@ def test_adding_the_same_solutions_twice_leaves_the_archive_unchanged():
     archive = NonDominatedArchive().add(pop)
     again = archive.add(pop)
     assert len(again) == 2 and {id(i) for i in again} == {id(i) for i in archive}
+
+
+def test_equal_x_elimination_finds_the_duplicates_of_pymoos_default_test():
+    from pymoo.core.duplicate import DefaultDuplicateElimination
+    from pymoo.core.population import Population
+
+    from gfid_moo.operators.duplicates import EqualXElimination
+
+    rng = np.random.default_rng(3)
+    X = rng.random((40, 6))
+    X[[5, 17, 30]] = X[2]  # copies of an earlier row
+    X[33] = X[38]  # a copy of a later row: the first is kept
+    X[8, 0], X[9] = 0.0, X[8]
+    X[9, 0] = -0.0  # equal X at distance 0
+    pop, other = Population.new(X=X[:30]), Population.new(X=np.vstack([X[30:], X[12]]))
+    for args in ((pop,), (pop, other)):
+        default = DefaultDuplicateElimination().do(*args, return_indices=True)[1]
+        hashed = EqualXElimination().do(*args, return_indices=True)[1]
+        assert hashed == default and len(default) < len(args[0])

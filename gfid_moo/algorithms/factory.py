@@ -7,6 +7,7 @@ from pymoo.operators.sampling.rnd import BinaryRandomSampling
 
 from gfid_moo.algorithms.multi_population_ga import DEFAULT_SUBPOPULATIONS, MultiPopulationGA
 from gfid_moo.coding.gray_problem import unwrapped
+from gfid_moo.operators.duplicates import EqualXElimination
 from gfid_moo.operators.mutation import ExpressedBitflipMutation
 from gfid_moo.operators.sampling import GridSampling
 from gfid_moo.errors import UsageError
@@ -60,4 +61,4 @@ def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: in
     if is_binary(problem):
         operators = dict(sampling=GridSampling() if grey_box else BinaryRandomSampling(),
                          crossover=TwoPointCrossover(prob=0.8), mutation=bit_mutation(problem))
-    return _pymoo_moea(name)(pop_size=pop_size, eliminate_duplicates=True, **operators)
+    return _pymoo_moea(name)(pop_size=pop_size, eliminate_duplicates=EqualXElimination(), **operators)
