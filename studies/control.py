@@ -184,7 +184,7 @@ def report(cases: dict[str, dict], args) -> None:
 def study():
     from gfid_moo.study.cases import CaseStudy
 
-    return CaseStudy("control: identify", __doc__, ROOT / "results" / "control", cases=lambda args: {n: n for n in CASES},
+    return CaseStudy("control: identify", __doc__, ROOT / "results" / "control", cases=list(CASES),
                      settings=settings, run=identify_case, report=report, isolation="process", script=__file__,
                      run_file=case_file)
 

@@ -199,7 +199,7 @@ def study():
     from gfid_moo.study.cases import CaseStudy
 
     return CaseStudy("kinova_gen3", __doc__, ROOT / "results" / "real_robots",
-                     cases=lambda args: {"kinova_gen3": "kinova_gen3"}, settings=case_settings, run=run_case,
+                     cases=["kinova_gen3"], settings=case_settings, run=run_case,
                      report=report)
 
 

@@ -208,7 +208,7 @@ def report(runs: dict[str, dict], args) -> None:
 def study():
     from gfid_moo.study.cases import CaseStudy
 
-    return CaseStudy("real_robots", __doc__, ROOT / "results" / "real_robots", cases=lambda args: {c: c for c in CASES},
+    return CaseStudy("real_robots", __doc__, ROOT / "results" / "real_robots", cases=list(CASES),
                      settings=case_settings, run=run_arm, report=report)
 
 

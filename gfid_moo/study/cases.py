@@ -8,7 +8,7 @@ import argparse
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +25,8 @@ def runs_file(out: Path, name: str) -> Path:
 
 @dataclass(frozen=True)
 class CaseStudy:
-    """cases(args): case name -> what the study's functions take; settings(case, args): what its run depends
+    """cases: case names, or cases(args): case name -> what the study's functions take (else the name itself);
+    settings(case, args): what its run depends
     on; run(case, args): its record; report(runs, args): tables and figures from the runs by case name
     (a nonzero return fails the study). `options` adds the study's own command-line options; `isolation`
     says where a run is made (ISOLATIONS; process: `script --case NAME`, pool: args.workers processes);
@@ -34,7 +35,7 @@ class CaseStudy:
     label: str
     description: str
     out: Path
-    cases: Callable[[argparse.Namespace], Mapping[str, object]]
+    cases: Sequence[str] | Callable[[argparse.Namespace], Mapping[str, object]]
     settings: Callable[[object, argparse.Namespace], dict]
     run: Callable[[object, argparse.Namespace], dict]
     report: Callable[[dict[str, dict], argparse.Namespace], int | None]
@@ -70,7 +71,7 @@ class CaseStudy:
         argv = list(sys.argv[1:] if argv is None else argv)
         parser = self.parser()
         args = parser.parse_args(argv)
-        cases = dict(self.cases(args))
+        cases = dict(self.cases(args)) if callable(self.cases) else {name: name for name in self.cases}
         wanted = [args.case] if args.case is not None else args.only or list(cases)
         unknown = [name for name in wanted if name not in cases]
         if unknown:
