@@ -190,20 +190,20 @@ def _rigid_body_entry(structure: GreyBoxStructure) -> RigidBodyEntry | None:
                           urdf=None if urdf is None else URDFEntry(**urdf))
 
 
-def _rigid_body_of(entry: RigidBodyEntry | None, source: str) -> RigidBody | None:
+def _rigid_body_of(backbone: RigidBodyEntry | None, source: str) -> RigidBody | None:
     """The backbone a model file names, checked against the robot it is rebuilt from."""
-    if entry is None:
+    if backbone is None:
         return None
-    robot = entry.robot
-    if entry.urdf is not None:  # the URDF travels with the model: no file needed
-        if urdf_digest(entry.urdf.text) != entry.urdf.sha256:
+    robot = backbone.robot
+    if backbone.urdf is not None:  # the URDF travels with the model: no file needed
+        if urdf_digest(backbone.urdf.text) != backbone.urdf.sha256:
             raise ModelFileError(f"{source}: key 'structure.rigid_body.urdf.text' does not match its sha256: "
                                  "the URDF in the model file was changed")
-        robot = embedded_spec(entry.urdf.name or robot, entry.urdf.text, tuple(entry.urdf.locked_joints))
+        robot = embedded_spec(backbone.urdf.name or robot, backbone.urdf.text, tuple(backbone.urdf.locked_joints))
     rigid_body = RigidBody.of(robot)
-    if list(rigid_body.columns) != entry.columns:
+    if list(rigid_body.columns) != backbone.columns:
         raise ModelFileError(f"{source}: the base columns of robot {rigid_body.robot!r} are "
-                             f"{list(rigid_body.columns)}, the model was identified with {entry.columns}")
+                             f"{list(rigid_body.columns)}, the model was identified with {backbone.columns}")
     return rigid_body
 
 
