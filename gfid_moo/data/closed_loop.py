@@ -9,6 +9,7 @@ import numpy as np
 import pinocchio as pin
 
 from gfid_moo.data.excitation import FourierPath
+from gfid_moo.data.midpoint_kernels import advance, midpoint_stage
 from gfid_moo.robots.robot import Robot
 from gfid_moo.errors import UsageError
 
@@ -79,9 +80,10 @@ def run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarray
     friction_of = robot.nonlinear_friction
 
     state = np.zeros(3 * p)
-    q, dq, q_sum = state[:p], state[p:2 * p], state[2 * p:]
+    q, dq = state[:p], state[p:2 * p]
     q[:] = ref_q[0]
     dq[:] = 0.0 if at_rest else ref_dq[0]
+    q_mid, dq_mid, tau_mid = (np.empty(p) for _ in range(3))
     aba, dot = aba_of(robot), np.dot
 
     n_log = (n_steps - n_warmup) // ratio
@@ -92,21 +94,17 @@ def run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarray
     for start in range(0, n_steps, chunk):
         stop = min(start + chunk, n_steps)
         block = states[: stop - start]
-        # the inner loop is pure per-step work: ~12 small numpy operations and two aba calls
         for row, c in zip(block, c_all[start:stop]):
-            row[:] = state
             net = c - dot(k_net, state)  # motor torque minus friction, held over the period
             if nonlinear:
                 ddq1 = aba(model, data, q, dq, net - friction_of(dq))
-                dq_mid = dq + half * ddq1
-                ddq2 = aba(model, data, q + half * dq, dq_mid, net - friction_half * ddq1 - friction_of(dq_mid))
+                midpoint_stage(state, half, ddq1, net, friction_half, row, q_mid, dq_mid, tau_mid)
+                ddq2 = aba(model, data, q_mid, dq_mid, tau_mid - friction_of(dq_mid))
             else:
                 ddq1 = aba(model, data, q, dq, net)
-                dq_mid = dq + half * ddq1
-                ddq2 = aba(model, data, q + half * dq, dq_mid, net - friction_half * ddq1)
-            q_sum += q
-            q += step * dq_mid
-            dq += step * ddq2
+                midpoint_stage(state, half, ddq1, net, friction_half, row, q_mid, dq_mid, tau_mid)
+                ddq2 = aba(model, data, q_mid, dq_mid, tau_mid)
+            advance(state, step, dq_mid, ddq2)
         u = c_all[start:stop] - block @ k_state.T
         if held is not None:
             held[start:stop] = u

@@ -12,9 +12,8 @@ is not biased by the filter.
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import savgol_filter
-
 from gfid_moo.data.joint_data import DataError
+from gfid_moo.data.savitzky_golay import savgol_filter
 
 DEFAULT_WINDOW = 21  # samples: 0.105 s at the paper's 5 ms sampling
 DEFAULT_ORDER = 3
@@ -41,7 +40,7 @@ def smooth(x, window: int = DEFAULT_WINDOW, order: int = DEFAULT_ORDER) -> np.nd
     """Savitzky-Golay low-pass of each column of x (K, p), edges by polynomial fit."""
     x = np.asarray(x, dtype=float)
     window, order = _window(window, order, x.shape[0])
-    return savgol_filter(x, window, order, deriv=0, axis=0, mode="interp")
+    return savgol_filter(x, window, order)
 
 
 def derivative(x, dt_s: float, window: int = DEFAULT_WINDOW, order: int = DEFAULT_ORDER,
@@ -53,7 +52,7 @@ def derivative(x, dt_s: float, window: int = DEFAULT_WINDOW, order: int = DEFAUL
     window, order = _window(window, order, x.shape[0])
     if deriv > order:
         raise DataError(f"derivative {deriv} needs a polynomial order >= {deriv}, got {order}")
-    return savgol_filter(x, window, order, deriv=deriv, delta=dt_s, axis=0, mode="interp")
+    return savgol_filter(x, window, order, deriv, dt_s)
 
 
 def filter_and_differentiate(t_s, q, dq, tau, window: int = DEFAULT_WINDOW, order: int = DEFAULT_ORDER,
