@@ -1,9 +1,11 @@
 """`identify --out DIR` checkpoints as it goes and resumes."""
+import functools
 import json
 
 import pytest
 from pymoo.core.callback import Callback
 
+import gfid_moo.search.checkpoint as search_checkpoint
 import gfid_moo.search.identify as search_identify
 from gfid_moo.cli import main
 
@@ -24,9 +26,12 @@ class StopAt(Callback):
 
 
 def interrupt_identify(monkeypatch, generations):
-    """Let the next `identify` stop after `generations` generations; returns a function that undoes it and
-    makes the following run count its generations (in the returned callback's `seen`)."""
+    """Let the next `identify` stop after `generations` generations, with a checkpoint every 10 generations;
+    returns a function that undoes it and makes the following run count its generations (in the returned
+    callback's `seen`)."""
     real = search_identify.identify
+    monkeypatch.setattr(search_checkpoint, "Checkpoint",
+                        functools.partial(search_checkpoint.Checkpoint, every_generations=10))
     monkeypatch.setattr(search_identify, "identify",
                         lambda *args, **kwargs: real(*args, callback=StopAt(generations), **kwargs))
     counter = StopAt(None)
@@ -106,3 +111,19 @@ def test_the_heartbeat_reports_evaluations_at_most_every_interval():
     quiet.notify(SimpleNamespace(evaluator=SimpleNamespace(n_eval=300)))
     lines = stream.getvalue().splitlines()
     assert len(lines) == 1 and "case: 200/1000 evaluations" in lines[0]
+
+
+def test_checkpoints_come_by_time_unless_a_generation_count_is_given():
+    class Saves:
+        def __init__(self, every_generations, every_seconds):
+            self.every_generations, self.every_seconds, self.saved = every_generations, every_seconds, 0
+
+        def save(self, *args):
+            self.saved += 1
+
+    for every_generations, every_seconds, saved in ((None, 3600.0, 0), (None, 0.0, 25), (10, 3600.0, 2)):
+        checkpoint = Saves(every_generations, every_seconds)
+        callback = search_checkpoint.CheckpointCallback(checkpoint, archive=None, problems={})
+        for _ in range(25):
+            callback.notify(algorithm=None)
+        assert checkpoint.saved == saved

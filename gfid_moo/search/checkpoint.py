@@ -39,8 +39,7 @@ from gfid_moo.atomic import atomic_path, write_text_atomic
 from gfid_moo.errors import GfidMooError, UsageError
 
 STATE_FORMAT = "gfid_moo.identify_checkpoint/1"
-EVERY_GENERATIONS = 10
-EVERY_SECONDS = 30.0
+EVERY_SECONDS = 10.0  # a save costs about 40 ms on the default SCARA: 0.4 % of the search
 STATE_HEADER = b"gfid_moo checkpoint hmac-sha256\n"
 KEY_DIR_ENV = "GFID_MOO_KEY_DIR"
 KEY_BYTES = 32
@@ -149,7 +148,7 @@ class Checkpoint:
     `settings` are JSON values (the caller's: e.g. digests of the problem and data files); `identify`
     adds its own (algorithm, seed, budget, population size) before it loads or saves."""
 
-    def __init__(self, folder, settings: dict | None = None, every_generations: int = EVERY_GENERATIONS,
+    def __init__(self, folder, settings: dict | None = None, every_generations: int | None = None,
                  every_seconds: float = EVERY_SECONDS):
         self.folder = Path(folder)
         self.settings = dict(settings or {})
@@ -249,7 +248,7 @@ class Checkpoint:
 
 
 class CheckpointCallback(Callback):
-    """Saves a checkpoint every `every_generations` generations or `every_seconds` seconds."""
+    """Saves a checkpoint every `every_seconds` seconds, and every `every_generations` generations if given."""
 
     def __init__(self, checkpoint: Checkpoint, archive, problems: dict):
         super().__init__()
@@ -258,7 +257,8 @@ class CheckpointCallback(Callback):
 
     def notify(self, algorithm):
         self.generations += 1
-        if (self.generations >= self.checkpoint.every_generations
+        every_generations = self.checkpoint.every_generations
+        if ((every_generations is not None and self.generations >= every_generations)
                 or time.monotonic() - self.last >= self.checkpoint.every_seconds):
             self.checkpoint.save(algorithm, self.archive, self.problems)
             self.generations, self.last = 0, time.monotonic()
