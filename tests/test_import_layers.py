@@ -6,7 +6,7 @@ import gfid_moo
 
 PACKAGE = Path(gfid_moo.__file__).parent
 LAYERS = [  # low to high; a module imports only from its own layer or below
-    {"atomic", "toml_file", "paper", "errors", "progress", "compiled", "schema"},
+    {"atomic", "toml_file", "paper", "errors", "progress", "compiled", "schema", "threads"},
     {"data", "robots"},
     {"fuzzy", "coding"},
     {"greybox"},

@@ -275,3 +275,24 @@ def test_equal_x_elimination_finds_the_duplicates_of_pymoos_default_test():
         default = DefaultDuplicateElimination().do(*args, return_indices=True)[1]
         hashed = EqualXElimination().do(*args, return_indices=True)[1]
         assert hashed == default and len(default) < len(args[0])
+
+
+@pytest.mark.parametrize("n_offsprings", [2, 1])
+def test_sbx_gives_pymoos_offspring_to_the_bit(n_offsprings):
+    from pymoo.core.problem import Problem
+    from pymoo.operators.crossover.sbx import SBX as PymooSBX
+
+    from gfid_moo.operators.crossover import SBX
+
+    xl, xu = np.array([0.0, -1.0, 2.0, 0.0, -5.0, 0.0]), np.array([1.0, 1.0, 2.0, 10.0, 5.0, 1e-9])
+    problem = Problem(n_var=6, xl=xl, xu=xu)
+    rng = np.random.default_rng(7)
+    X = xl + rng.random((2, 300, 6)) * (xu - xl)
+    X[1, :40] = X[0, :40]  # identical parents
+    X[0, 40:80, 0], X[1, 40:60, 3] = 0.0, 10.0  # parents on a bound
+    for eta in (15, 3.0):
+        ours = SBX(eta=eta, prob=0.9, n_offsprings=n_offsprings)._do(
+            problem, X.copy(), random_state=np.random.default_rng(11))
+        theirs = PymooSBX(eta=eta, prob=0.9, n_offsprings=n_offsprings)._do(
+            problem, X.copy(), random_state=np.random.default_rng(11))
+        assert ours.shape == theirs.shape and ours.tobytes() == theirs.tobytes()

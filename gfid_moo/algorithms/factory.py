@@ -7,6 +7,7 @@ from pymoo.operators.sampling.rnd import BinaryRandomSampling
 
 from gfid_moo.algorithms.multi_population_ga import DEFAULT_SUBPOPULATIONS, MultiPopulationGA
 from gfid_moo.coding.gray_problem import unwrapped
+from gfid_moo.operators.crossover import SBX
 from gfid_moo.operators.duplicates import EqualXElimination
 from gfid_moo.operators.mutation import ExpressedBitflipMutation
 from gfid_moo.operators.sampling import GridSampling
@@ -41,9 +42,9 @@ def bit_mutation(problem):
 
 def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: int = DEFAULT_SUBPOPULATIONS):
     """pymoo's MOEAs get binary operators on Gray-coded problems (two-point crossover 0.8, `bit_mutation`, the
-    paper's choice) and their own real-valued defaults otherwise; every algorithm starts grey-box problems
-    from `GridSampling` (FLSs starting at their constants: section 5 evolves FLSs and constants together);
-    mpga is the paper's GA (binary only: wrap real problems with GrayCodedProblem)."""
+    paper's choice) and their own real-valued defaults otherwise (SBX as `gfid_moo.operators.crossover.SBX`);
+    every algorithm starts grey-box problems from `GridSampling` (FLSs starting at their constants: section 5
+    evolves FLSs and constants together); mpga is the paper's GA (binary only: wrap real problems with GrayCodedProblem)."""
     if name not in ALGORITHMS:
         raise UsageError(f"algorithm must be one of {ALGORITHMS}, got {name!r}")
     grey_box = hasattr(unwrapped(problem), "layout")
@@ -55,9 +56,9 @@ def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: in
         sampling = GridSampling() if grey_box else BinaryRandomSampling()
         return MultiPopulationGA(n_subpopulations=n_subpopulations, subpopulation_size=pop_size // n_subpopulations,
                                  sampling=sampling, mutation=bit_mutation(problem))
-    operators = {}
+    operators = dict(crossover=SBX(eta=15, prob=0.9))  # the three MOEAs' default SBX, faster, same offspring
     if grey_box and not is_binary(problem):
-        operators = dict(sampling=GridSampling())
+        operators["sampling"] = GridSampling()
     if is_binary(problem):
         operators = dict(sampling=GridSampling() if grey_box else BinaryRandomSampling(),
                          crossover=TwoPointCrossover(prob=0.8), mutation=bit_mutation(problem))

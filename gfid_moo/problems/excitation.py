@@ -23,7 +23,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from pymoo.core.problem import Problem
-from threadpoolctl import threadpool_limits
 
 from gfid_moo.data.rest_fourier import FourierGrid, fourier_path, genes_per_joint, rest_projection, split_genes
 from gfid_moo.data.simulation import NoiseModel
@@ -33,6 +32,7 @@ from gfid_moo.greybox.structure import FRICTION_TERMS, GreyBoxStructure
 from gfid_moo.robots.collision import CollisionModel
 from gfid_moo.robots.limits import JointLimits
 from gfid_moo.robots.regressor import rigid_body_parameters, rigid_body_regressor
+from gfid_moo.threads import one_blas_thread
 from gfid_moo.robots.robot import Robot
 
 OBJECTIVES = ("log10_cond", "neg_log_det", "expected_error", "peak_torque_share")
@@ -226,7 +226,7 @@ class ExcitationProblem(Problem):
         n_ind = len(x)
         f = np.empty((n_ind, len(OBJECTIVES)))
         g = np.empty((n_ind, len(CONSTRAINTS)))
-        with threadpool_limits(1):
+        with one_blas_thread():
             for start in range(0, n_ind, CHUNK):
                 rows = slice(start, min(start + CHUNK, n_ind))
                 f[rows], g[rows] = self._evaluate_chunk(x[rows])

@@ -2,12 +2,10 @@
 from __future__ import annotations
 
 import os
-from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import numpy as np
 from pymoo.core.problem import Problem
-from threadpoolctl import threadpool_limits
 
 from gfid_moo.coding.gray import GrayCodec
 from gfid_moo.data.joint_data import JointData
@@ -18,6 +16,7 @@ from gfid_moo.greybox.fuzzy_model import (
 )
 from gfid_moo.regression.consequents import LeastSquaresFit
 from gfid_moo.errors import UsageError
+from gfid_moo.threads import one_blas_thread, thread_pool
 
 CONSEQUENT_MODES = ("lsq", "evolve")
 ENCODINGS = ("binary", "real")
@@ -210,8 +209,8 @@ class GreyBoxFuzzyProblem(Problem):
     def _evaluate(self, X, out, *args, **kwargs):
         chunks = [X[start:start + self.chunk_size] for start in range(0, len(X), self.chunk_size)]
         if self.n_threads > 1 and len(chunks) > 1:
-            with threadpool_limits(limits=1), ThreadPoolExecutor(self.n_threads) as pool:
-                parts = list(pool.map(self._evaluate_chunk, chunks))
+            with one_blas_thread():
+                parts = list(thread_pool(self.n_threads).map(self._evaluate_chunk, chunks))
         else:
             parts = [self._evaluate_chunk(chunk) for chunk in chunks]
         out["F"] = np.concatenate([F for F, _ in parts])

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,7 +13,6 @@ from pymoo.core.decision_making import DecisionMaking
 from pymoo.core.duplicate import DefaultDuplicateElimination
 from pymoo.core.population import Population
 from pymoo.optimize import minimize
-from threadpoolctl import threadpool_limits
 
 from gfid_moo.algorithms.factory import make_algorithm
 from gfid_moo.algorithms.multi_population_ga import MultiPopulationGA
@@ -30,6 +28,7 @@ from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem, joint_errors
 from gfid_moo.problems.pipeline import BuiltProblem
 from gfid_moo.problems.member_fit import MemberFit
 from gfid_moo.errors import SearchError, UsageError
+from gfid_moo.threads import one_blas_thread, thread_pool
 
 
 # bytes per individual, INDIVIDUAL_BYTES + 8 FLOATS_PER_VARIABLE n_var: pymoo's individuals, offspring, the
@@ -165,8 +164,8 @@ def parallel_map(function, items, n_threads: int = 1, progress=None) -> list:
     items = list(items)
     if n_threads <= 1 or len(items) <= 1:
         return _collected(map(function, items), len(items), progress)
-    with threadpool_limits(limits=1), ThreadPoolExecutor(n_threads) as pool:
-        return _collected(pool.map(function, items), len(items), progress)
+    with one_blas_thread():
+        return _collected(thread_pool(n_threads).map(function, items), len(items), progress)
 
 
 def _no_progress(what: str) -> None:

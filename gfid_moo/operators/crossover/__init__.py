@@ -1,0 +1,3 @@
+from .sbx import SBX
+
+__all__ = ["SBX"]

@@ -1,0 +1,27 @@
+"""gfid_moo's own threads: pools kept for the process, and one BLAS thread while they run.
+
+threadpoolctl's `threadpool_limits` searches the loaded shared libraries at every call (1.7 ms here); the
+search calls it once per generation, so the controller is made once, at the first call, after the imports
+that load numpy's and scipy's BLAS."""
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+from functools import lru_cache
+
+from threadpoolctl import ThreadpoolController
+
+
+@lru_cache(maxsize=1)
+def _controller() -> ThreadpoolController:
+    return ThreadpoolController()
+
+
+def one_blas_thread():
+    """A context in which the BLAS libraries use one thread each (`threadpool_limits(limits=1)`)."""
+    return _controller().limit(limits=1)
+
+
+@lru_cache(maxsize=None)
+def thread_pool(n_threads: int) -> ThreadPoolExecutor:
+    """The process's pool of n_threads worker threads, made at the first call."""
+    return ThreadPoolExecutor(n_threads, thread_name_prefix=f"gfid_moo-{n_threads}")
