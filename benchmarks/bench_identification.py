@@ -4,7 +4,9 @@ revision of the code measured in the same run (a git worktree of BASELINE), each
     python benchmarks/bench_identification.py [--baseline 897e767] [--evals 10000] [--seeds 0 1 2] [--skip-baseline]
 
 Rows: the default problem (problems/scara.toml) with the baseline's code and problem file, then this
-code's, for every seed, and the medians; then this code with every training sample in the GA's fit set
+code's, for every seed, and the medians; the two versions run alternately, seed by seed, after one short
+warm-up run each (numba's kernels compiled and cached), and the line after the table gives each seed's ratio
+of the baseline's time to this code's; then this code with every training sample in the GA's fit set
 (training.fit_set = "all", a few hundred evaluations) to show that memory stays bounded when the fit set
 grows 70-fold. Evaluations per second are those of the search alone; "limit" is the time 10,000 least-squares
 solves of the fit set's rows by the column limit would take at 50 GFLOP/s (rows x columns^2 flop each).
@@ -63,12 +65,18 @@ def main() -> None:
                            check=True, capture_output=True)
             codes.insert(0, (f"baseline {args.baseline}", worktree))
         try:
-            for name, code in codes:
-                runs = [run(code, ["identify", "--problem", "problems/scara.toml", "--evals", str(args.evals),
-                                   "--seed", str(seed)], tmp / f"{name}-{seed}".replace(" ", "_"))
-                        for seed in args.seeds]
-                rows += [(f"{name}, seed {seed}", row) for seed, row in zip(args.seeds, runs)]
-                rows.append((f"{name}, median of {len(runs)}", median_row(runs)))
+            for name, code in codes:  # numba compiles and caches its kernels at a version's first run
+                run(code, ["identify", "--problem", "problems/scara.toml", "--evals", "200"],
+                    tmp / f"warm-up-{name}".replace(" ", "_"))
+            runs = {name: [] for name, _ in codes}
+            for seed in args.seeds:  # the versions alternate, so that a slower spell of the machine meets both
+                for name, code in codes:
+                    runs[name].append(run(code, ["identify", "--problem", "problems/scara.toml", "--evals",
+                                                 str(args.evals), "--seed", str(seed)],
+                                          tmp / f"{name}-{seed}".replace(" ", "_")))
+            for name, _ in codes:
+                rows += [(f"{name}, seed {seed}", row) for seed, row in zip(args.seeds, runs[name])]
+                rows.append((f"{name}, median of {len(args.seeds)}", median_row(runs[name])))
         finally:
             if not args.skip_baseline:
                 subprocess.run(["git", "worktree", "remove", "--force", str(tmp / "baseline")], cwd=ROOT, check=True)
@@ -85,6 +93,12 @@ def main() -> None:
         rate = f"{evals / row['search']:8.0f}" if row.get("search") else f"{'-':>8s}"
         search = f"{row['search']:7.1f}" if row.get("search") else f"{'-':>7s}"
         print(f"{name:48s} {row['fit']:>8d} {row['seconds']:8.1f} {search} {rate} {row['peak_mib']:9.0f}  {test}")
+    if not args.skip_baseline:
+        ratios = [b["seconds"] / t["seconds"] for b, t in zip(*runs.values())]
+        search = [b["search"] / t["search"] for b, t in zip(*runs.values()) if b["search"] and t["search"]]
+        print(f"baseline / this code, seed by seed: whole command {' '.join(f'{r:.2f}' for r in ratios)} "
+              f"(median {np.median(ratios):.2f}); search {' '.join(f'{r:.2f}' for r in search)}"
+              + (f" (median {np.median(search):.2f})" if search else ""))
     fit = rows[-2][1]["fit"]
     limit = args.evals * 4 * fit * 120**2 / LIMIT_FLOPS
     print(f"least-squares limit for {args.evals:,} evaluations of {fit} x 4 rows by 120 columns at 50 GFLOP/s: "
