@@ -5,10 +5,13 @@ search calls it once per generation, so the controller is made once, at the firs
 that load numpy's and scipy's BLAS."""
 from __future__ import annotations
 
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
 
 from threadpoolctl import ThreadpoolController
+
+WORKER_PREFIX = "gfid_moo-worker"
 
 
 @lru_cache(maxsize=1)
@@ -24,4 +27,15 @@ def one_blas_thread():
 @lru_cache(maxsize=None)
 def thread_pool(n_threads: int) -> ThreadPoolExecutor:
     """The process's pool of n_threads worker threads, made at the first call."""
-    return ThreadPoolExecutor(n_threads, thread_name_prefix=f"gfid_moo-{n_threads}")
+    return ThreadPoolExecutor(n_threads, thread_name_prefix=f"{WORKER_PREFIX}-{n_threads}")
+
+
+def thread_map(function, items, n_threads: int):
+    """function(item) for each item, in order (an iterator), on the process's pool of n_threads with one BLAS
+    thread; in the calling thread where n_threads is 1 or the caller is a worker itself (a nested map on a
+    busy pool would wait for itself)."""
+    if n_threads <= 1 or threading.current_thread().name.startswith(WORKER_PREFIX):
+        yield from map(function, items)
+        return
+    with one_blas_thread():
+        yield from thread_pool(n_threads).map(function, items)

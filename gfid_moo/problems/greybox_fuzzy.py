@@ -16,7 +16,7 @@ from gfid_moo.greybox.fuzzy_model import (
 )
 from gfid_moo.regression.consequents import LeastSquaresFit
 from gfid_moo.errors import UsageError
-from gfid_moo.threads import one_blas_thread, thread_pool
+from gfid_moo.threads import thread_map
 
 CONSEQUENT_MODES = ("lsq", "evolve")
 ENCODINGS = ("binary", "real")
@@ -208,11 +208,7 @@ class GreyBoxFuzzyProblem(Problem):
 
     def _evaluate(self, X, out, *args, **kwargs):
         chunks = [X[start:start + self.chunk_size] for start in range(0, len(X), self.chunk_size)]
-        if self.n_threads > 1 and len(chunks) > 1:
-            with one_blas_thread():
-                parts = list(thread_pool(self.n_threads).map(self._evaluate_chunk, chunks))
-        else:
-            parts = [self._evaluate_chunk(chunk) for chunk in chunks]
+        parts = list(thread_map(self._evaluate_chunk, chunks, self.n_threads if len(chunks) > 1 else 1))
         out["F"] = np.concatenate([F for F, _ in parts])
         if self.n_ieq_constr:
             out["G"] = np.concatenate([G for _, G in parts])

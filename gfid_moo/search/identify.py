@@ -28,7 +28,7 @@ from gfid_moo.problems.greybox_fuzzy import GreyBoxFuzzyProblem, joint_errors
 from gfid_moo.problems.pipeline import BuiltProblem
 from gfid_moo.problems.member_fit import MemberFit
 from gfid_moo.errors import SearchError, UsageError
-from gfid_moo.threads import one_blas_thread, thread_pool
+from gfid_moo.threads import thread_map
 
 
 # bytes per individual, INDIVIDUAL_BYTES + 8 FLOATS_PER_VARIABLE n_var: pymoo's individuals, offspring, the
@@ -162,10 +162,7 @@ def parallel_map(function, items, n_threads: int = 1, progress=None) -> list:
     """[function(item) for item in items] on n_threads threads (one BLAS thread each; same results);
     progress(done, total) after each item, if given."""
     items = list(items)
-    if n_threads <= 1 or len(items) <= 1:
-        return _collected(map(function, items), len(items), progress)
-    with one_blas_thread():
-        return _collected(thread_pool(n_threads).map(function, items), len(items), progress)
+    return _collected(thread_map(function, items, n_threads if len(items) > 1 else 1), len(items), progress)
 
 
 def _no_progress(what: str) -> None:
