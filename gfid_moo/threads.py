@@ -5,6 +5,7 @@ search calls it once per generation, so the controller is made once, at the firs
 that load numpy's and scipy's BLAS."""
 from __future__ import annotations
 
+import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
@@ -24,9 +25,14 @@ def one_blas_thread():
     return _controller().limit(limits=1)
 
 
-@lru_cache(maxsize=None)
 def thread_pool(n_threads: int) -> ThreadPoolExecutor:
-    """The process's pool of n_threads worker threads, made at the first call."""
+    """The process's pool of n_threads worker threads, made at the first call (a forked child, whose copy of
+    its parent's pool has no threads, makes its own)."""
+    return _pool(n_threads, os.getpid())
+
+
+@lru_cache(maxsize=None)
+def _pool(n_threads: int, process: int) -> ThreadPoolExecutor:
     return ThreadPoolExecutor(n_threads, thread_name_prefix=f"{WORKER_PREFIX}-{n_threads}")
 
 
