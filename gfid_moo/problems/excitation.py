@@ -32,8 +32,8 @@ from gfid_moo.greybox.structure import FRICTION_TERMS, GreyBoxStructure
 from gfid_moo.robots.collision import CollisionModel
 from gfid_moo.robots.limits import JointLimits
 from gfid_moo.robots.regressor import rigid_body_parameters, rigid_body_regressor
-from gfid_moo.threads import one_blas_thread
 from gfid_moo.robots.robot import Robot
+from gfid_moo.threads import one_blas_thread
 
 OBJECTIVES = ("log10_cond", "neg_log_det", "expected_error", "peak_torque_share")
 REFERENCE_S, REFERENCE_SAMPLES, REFERENCE_STREAM = 50.0, 1000, 7  # the reference motion of the expected error

@@ -7,11 +7,11 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.linalg import solve_triangular
-from threadpoolctl import threadpool_limits
 
 from gfid_moo.regression.least_squares import column_rms
 from gfid_moo.regression.reduction import check_blocks
 from gfid_moo.errors import UsageError
+from gfid_moo.threads import one_blas_thread
 
 DEFAULT_RIDGE = 1e-8
 """Start matrix of the greedy D-optimal design: ridge * (mean diagonal of one block's Gram) * I."""
@@ -66,7 +66,7 @@ def greedy_d_optimal(blocks, size: int, scale_columns: bool = True, ridge: float
         raise UsageError(f"ridge must be a finite number > 0, got {ridge!r}")
     scale = column_rms(blocks) if scale_columns else np.ones(n)
     pairs = [(a, b) for a in range(p) for b in range(a, p)]
-    with threadpool_limits(limits=1):
+    with one_blas_thread():
         x = np.ascontiguousarray((blocks / scale).transpose(2, 1, 0))   # (n, p, K)
         xf = x.reshape(n, p * k)
         gram = ridge * (np.einsum("ij,ij->", xf, xf) / (k * n)) * np.eye(n)

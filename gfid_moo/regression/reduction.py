@@ -30,13 +30,13 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from gfid_moo.regression.least_squares import column_rms, condition_number, singular_values
 from gfid_moo.regression.reduction_scan import (  # noqa: F401 (RANK_RTOL, TIE_RTOL: part of the API)
     RANK_RTOL, TIE_RTOL, ExactScan, Scan, SplitScan, add_grams, block_spectra, rank_and_kappa,
 )
 from gfid_moo.errors import UsageError
+from gfid_moo.threads import one_blas_thread
 
 DEFAULT_SN = 4.0
 """S_n of section 4 (the paper's 4)."""
@@ -220,7 +220,7 @@ def reduce_training_set(
     n_threads = _check_threads(n_threads)
     scale = column_rms(blocks) if scale_columns else np.ones(n)
 
-    with threadpool_limits(limits=1), ThreadPoolExecutor(n_threads) as executor:
+    with one_blas_thread(), ThreadPoolExecutor(n_threads) as executor:
         blocks_s = blocks / scale if scale_columns else blocks
         if unbounded:
             _check_reachable(blocks_s, sn, column_names)

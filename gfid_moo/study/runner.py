@@ -86,15 +86,14 @@ def built_problem(ref: ProblemRef):
 # ---- one run ---------------------------------------------------------------------------------
 def run_one(spec: RunSpec) -> dict:
     """The run file's content for one run: a pure function of `spec` (and the library's code)."""
-    from threadpoolctl import threadpool_limits
-
     from gfid_moo.greybox.model_file import model_to_dict
     from gfid_moo.search.identify import identify
     from gfid_moo.problems.greybox_fuzzy import relative_rms_percent
+    from gfid_moo.threads import one_blas_thread
 
     built = built_problem(spec.problem)
     problem = built if spec.problem.is_pymoo else built.problem
-    with threadpool_limits(limits=1):  # many small BLAS calls; and bit-reproducible across processes
+    with one_blas_thread():  # many small BLAS calls; and bit-reproducible across processes
         parts = {} if spec.problem.is_pymoo else {**built.parts(), "test": None}
         result = identify(problem, spec.search, **parts)
         test = None if spec.problem.is_pymoo else built.test
