@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 
 from gfid_moo.data.excitation import FourierPath
-from gfid_moo.data.midpoint_kernels import advance, midpoint_stage
+from gfid_moo.data.midpoint_kernels import DQ_MID, NET, Q_MID, TAU_MID, advance, midpoint_stage, net_torque, workspace
 from gfid_moo.robots.robot import Robot
 from gfid_moo.errors import UsageError
 
@@ -73,9 +73,8 @@ def run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarray
         c_all = c_all + feedforward
     k_state = np.hstack([np.diag(kp + ki_h), np.diag(kd), np.diag(ki_h)])
     k_net = k_state + np.hstack([np.zeros((p, p)), np.diag(robot.viscous), np.zeros((p, p))])
-    half = np.full(p, 0.5 * h_s)
-    step = np.full(p, h_s)
-    friction_half = robot.viscous * half
+    work = workspace(h_s, robot.viscous)
+    net, q_mid, dq_mid, tau_mid = work[NET], work[Q_MID], work[DQ_MID], work[TAU_MID]
     nonlinear = robot.has_nonlinear_friction
     friction_of = robot.nonlinear_friction
 
@@ -83,8 +82,7 @@ def run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarray
     q, dq = state[:p], state[p:2 * p]
     q[:] = ref_q[0]
     dq[:] = 0.0 if at_rest else ref_dq[0]
-    q_mid, dq_mid, tau_mid = (np.empty(p) for _ in range(3))
-    aba, dot = aba_of(robot), np.dot
+    aba = aba_of(robot)
 
     n_log = (n_steps - n_warmup) // ratio
     q_log, dq_log, tau_log = (np.empty((n_log, p)) for _ in range(3))
@@ -94,17 +92,17 @@ def run_pid(robot: Robot, gains: PIDGains, ref_q: np.ndarray, ref_dq: np.ndarray
     for start in range(0, n_steps, chunk):
         stop = min(start + chunk, n_steps)
         block = states[: stop - start]
-        for row, c in zip(block, c_all[start:stop]):
-            net = c - dot(k_net, state)  # motor torque minus friction, held over the period
+        for i, j in enumerate(range(start, stop)):
+            net_torque(c_all, j, k_net, state, work)
             if nonlinear:
                 ddq1 = aba(model, data, q, dq, net - friction_of(dq))
-                midpoint_stage(state, half, ddq1, net, friction_half, row, q_mid, dq_mid, tau_mid)
+                midpoint_stage(state, ddq1, work, states, i)
                 ddq2 = aba(model, data, q_mid, dq_mid, tau_mid - friction_of(dq_mid))
             else:
                 ddq1 = aba(model, data, q, dq, net)
-                midpoint_stage(state, half, ddq1, net, friction_half, row, q_mid, dq_mid, tau_mid)
+                midpoint_stage(state, ddq1, work, states, i)
                 ddq2 = aba(model, data, q_mid, dq_mid, tau_mid)
-            advance(state, step, dq_mid, ddq2)
+            advance(state, ddq2, work)
         u = c_all[start:stop] - block @ k_state.T
         if held is not None:
             held[start:stop] = u
