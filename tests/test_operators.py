@@ -296,3 +296,28 @@ def test_sbx_gives_pymoos_offspring_to_the_bit(n_offsprings):
         theirs = PymooSBX(eta=eta, prob=0.9, n_offsprings=n_offsprings)._do(
             problem, X.copy(), random_state=np.random.default_rng(11))
         assert ours.shape == theirs.shape and ours.tobytes() == theirs.tobytes()
+
+
+def test_rank_and_crowding_survival_keeps_pymoos_survivors_in_order():
+    from pymoo.core.evaluator import Evaluator
+    from pymoo.core.problem import Problem
+    from pymoo.operators.survival.rank_and_crowding import RankAndCrowding
+
+    from gfid_moo.operators.survival import RankAndCrowdingSurvival
+
+    class Constrained(Problem):
+        def __init__(self):
+            super().__init__(n_var=3, n_obj=3, n_ieq_constr=1, xl=0.0, xu=1.0)
+
+        def _evaluate(self, X, out, *args, **kwargs):
+            out["F"] = np.round(X * 4) / 4  # ties in rank and crowding
+            out["G"] = np.round(X[:, :1] - 0.6, 1)  # ties in the violation
+
+    problem = Constrained()
+    rng = np.random.default_rng(5)
+    for n, n_survive in ((200, 100), (60, 50), (30, 25)):
+        pop = Evaluator().eval(problem, Population.new(X=rng.random((n, 3))))
+        ours = RankAndCrowdingSurvival().do(problem, pop, n_survive=n_survive, random_state=np.random.default_rng(2))
+        theirs = RankAndCrowding().do(problem, pop, n_survive=n_survive, random_state=np.random.default_rng(2))
+        assert [id(i) for i in ours] == [id(i) for i in theirs]
+        assert sum(not i.feas for i in ours) > 0 or n_survive == 100

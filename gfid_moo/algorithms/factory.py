@@ -11,6 +11,7 @@ from gfid_moo.operators.crossover import SBX
 from gfid_moo.operators.duplicates import EqualXElimination
 from gfid_moo.operators.mutation import ExpressedBitflipMutation
 from gfid_moo.operators.sampling import GridSampling
+from gfid_moo.operators.survival import RankAndCrowdingSurvival
 from gfid_moo.errors import UsageError
 
 ALGORITHMS = ("mpga", "nsga2", "smsemoa", "agemoea2")
@@ -62,4 +63,6 @@ def make_algorithm(name: str, problem, pop_size: int = 100, n_subpopulations: in
     if is_binary(problem):
         operators = dict(sampling=GridSampling() if grey_box else BinaryRandomSampling(),
                          crossover=TwoPointCrossover(prob=0.8), mutation=bit_mutation(problem))
+    if name == "nsga2":
+        operators["survival"] = RankAndCrowdingSurvival()  # pymoo's default, the same survivors, faster
     return _pymoo_moea(name)(pop_size=pop_size, eliminate_duplicates=EqualXElimination(), **operators)

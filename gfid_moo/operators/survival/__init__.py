@@ -1,0 +1,3 @@
+from .rank_and_crowding import RankAndCrowdingSurvival
+
+__all__ = ["RankAndCrowdingSurvival"]
