@@ -321,3 +321,21 @@ def test_rank_and_crowding_survival_keeps_pymoos_survivors_in_order():
         theirs = RankAndCrowding().do(problem, pop, n_survive=n_survive, random_state=np.random.default_rng(2))
         assert [id(i) for i in ours] == [id(i) for i in theirs]
         assert sum(not i.feas for i in ours) > 0 or n_survive == 100
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_sbx_gives_pymoos_offspring_to_the_bit_on_a_long_chromosome(seed):
+    from pymoo.core.problem import Problem
+    from pymoo.operators.crossover.sbx import SBX as PymooSBX
+
+    from gfid_moo.operators.crossover import SBX
+
+    rng = np.random.default_rng(seed)
+    xl = rng.uniform(-2.0, 0.0, 1424)
+    xu = xl + rng.uniform(0.0, 3.0, 1424) * (rng.random(1424) < 0.95)  # some fixed variables
+    problem = Problem(n_var=1424, xl=xl, xu=xu)
+    X = xl + rng.random((2, 50, 1424)) * (xu - xl)
+    X[1, :, :300] = X[0, :, :300]  # equal genes
+    ours = SBX(eta=15, prob=0.9)._do(problem, X.copy(), random_state=np.random.default_rng(seed + 10))
+    theirs = PymooSBX(eta=15, prob=0.9)._do(problem, X.copy(), random_state=np.random.default_rng(seed + 10))
+    assert ours.tobytes() == theirs.tobytes()

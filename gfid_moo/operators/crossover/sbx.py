@@ -8,48 +8,30 @@ import numpy as np
 from pymoo.core.variable import get
 from pymoo.operators.crossover.sbx import SimulatedBinaryCrossover
 
+from gfid_moo.operators.crossover.sbx_kernels import (bound_distances, crossed_positions, offspring, spread,
+                                                     spread_bases)
+
 EPS = 1.0e-14  # parents closer than this in a variable are not crossed in it
 
 
-def _spread(beta, eta, rand):
+def _spread(beta, power, exponent, rand):
     """The spread factor betaq of each crossed variable for the bound distance beta (pymoo's calc_betaq)."""
-    alpha = 2.0 - np.power(beta, -(eta + 1.0))
-    exponent = 1.0 / (eta + 1.0)
-    inside, outside = rand <= 1.0 / alpha, rand > 1.0 / alpha
-    betaq = np.zeros(beta.shape)
-    betaq[inside] = np.power(rand[inside] * alpha[inside], exponent[inside])
-    betaq[outside] = np.power(1.0 / (2.0 - rand[outside] * alpha[outside]), exponent[outside])
-    return betaq
+    inside, base_in, exponent_in, outside, base_out, exponent_out = spread_bases(np.power(beta, power), rand,
+                                                                               exponent)
+    return spread(len(beta), inside, np.power(base_in, exponent_in), outside, np.power(base_out, exponent_out))
 
 
 def cross_sbx(X, xl, xu, eta, prob_var, prob_bin, random_state):
     """Two offspring (2, n_matings, n_var) of the parents X (2, n_matings, n_var); eta, prob_var, prob_bin
     (n_matings, 1)."""
     _, n_matings, n_var = X.shape
-    cross = random_state.random((n_matings, n_var)) < prob_var
-    cross[np.abs(X[0] - X[1]) <= EPS] = False
-    cross[:, xl == xu] = False
-    rows, columns = np.nonzero(cross)
-    p1, p2 = X[0][cross], X[1][cross]
-    smaller = p1 < p2
-    y1, y2 = np.where(smaller, p1, p2), np.where(smaller, p2, p1)
-    lower, upper = xl[columns], xu[columns]
-    eta, prob_bin = eta[rows, 0], prob_bin[rows, 0]
-    rand = random_state.random(len(eta))
-
-    delta = y2 - y1
-    c1 = 0.5 * ((y1 + y2) - _spread(1.0 + (2.0 * (y1 - lower) / delta), eta, rand) * delta)
-    c2 = 0.5 * ((y1 + y2) + _spread(1.0 + (2.0 * (upper - y2) / delta), eta, rand) * delta)
-    child1, child2 = np.where(smaller, c1, c2), np.where(smaller, c2, c1)
-    exchange = np.bitwise_xor(random_state.random(len(prob_bin)) < prob_bin, p1 > p2)
-    child1, child2 = np.where(exchange, (child2, child1), (child1, child2))
-
-    Q = np.copy(X)
-    Q[0, cross], Q[1, cross] = child1, child2
-    for offspring in Q:  # pymoo's repair_clamp
-        offspring[...] = np.where(offspring < xl, xl, offspring)
-        offspring[...] = np.where(offspring > xu, xu, offspring)
-    return Q
+    xl, xu = np.asarray(xl, float), np.asarray(xu, float)
+    flat = crossed_positions(X, xl, xu, random_state.random((n_matings, n_var)), prob_var, EPS)
+    y, delta, beta_lower, beta_upper, power, exponent = bound_distances(X, xl, xu, flat, eta)
+    rand = random_state.random(len(flat))
+    betaq_lower = _spread(beta_lower, power, exponent, rand)
+    betaq_upper = _spread(beta_upper, power, exponent, rand)
+    return offspring(X, xl, xu, flat, y, delta, betaq_lower, betaq_upper, random_state.random(len(flat)), prob_bin)
 
 
 class SBX(SimulatedBinaryCrossover):
