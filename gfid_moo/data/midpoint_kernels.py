@@ -17,10 +17,8 @@ HALF, STEP, FRICTION_HALF, NET, Q_MID, DQ_MID, TAU_MID = range(7)
 
 def workspace(h_s: float, viscous: np.ndarray) -> np.ndarray:
     """Rows HALF, STEP, FRICTION_HALF (constants of the step) and NET, Q_MID, DQ_MID, TAU_MID (its vectors)."""
-    p = len(viscous)
-    work = np.zeros((7, p))
-    work[HALF] = np.full(p, 0.5 * h_s)
-    work[STEP] = np.full(p, h_s)
+    work = np.zeros((7, len(viscous)))
+    work[HALF], work[STEP] = 0.5 * h_s, h_s
     work[FRICTION_HALF] = viscous * work[HALF]
     return work
 

@@ -47,23 +47,11 @@ def bound_distances(X, xl, xu, flat, eta):
 def spread_bases(beta_power, rand, exponent):
     """pymoo's calc_betaq up to its powers: alpha = 2 - beta^-(eta+1); where rand <= 1 / alpha the base
     rand alpha, where rand > 1 / alpha the base 1 / (2 - rand alpha); (indices, bases, exponents) of each."""
-    n = rand.shape[0]
-    inside, outside = np.empty(n, np.int64), np.empty(n, np.int64)
-    n_in = n_out = 0
-    for k in range(n):
-        alpha = 2.0 - beta_power[k]
-        if rand[k] <= 1.0 / alpha:
-            inside[n_in] = k
-            n_in += 1
-        if rand[k] > 1.0 / alpha:
-            outside[n_out] = k
-            n_out += 1
-    inside, outside = inside[:n_in], outside[:n_out]
-    base_in, base_out = np.empty(n_in), np.empty(n_out)
-    for k in range(n_in):
-        base_in[k] = rand[inside[k]] * (2.0 - beta_power[inside[k]])
-    for k in range(n_out):
-        base_out[k] = 1.0 / (2.0 - rand[outside[k]] * (2.0 - beta_power[outside[k]]))
+    alpha = 2.0 - beta_power
+    inside = np.flatnonzero(rand <= 1.0 / alpha)
+    outside = np.flatnonzero(rand > 1.0 / alpha)  # neither where 1 / alpha is nan
+    base_in = rand[inside] * alpha[inside]
+    base_out = 1.0 / (2.0 - rand[outside] * alpha[outside])
     return inside, base_in, exponent[inside], outside, base_out, exponent[outside]
 
 
